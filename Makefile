@@ -1,0 +1,34 @@
+# ngnrmm-map: make help lists the targets.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+STAMP   = $(VENV)/.installed
+
+.DEFAULT_GOAL := help
+.PHONY: help venv run test sample database clean
+
+help:  ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-10s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+venv: $(STAMP)  ## create the virtual environment (.venv) and install the package
+
+run: $(STAMP)  ## map the sample theatre with the light 4x4 (outputs in out/sample)
+	$(BIN)/ngnrmm-map run configs/sample.yaml --overwrite
+
+test: $(STAMP)  ## run the test suite
+	$(BIN)/python -m pytest -q -n 2
+
+sample: $(STAMP)  ## regenerate the synthetic sample theatre inputs in sample_terrain/
+	$(BIN)/python scripts/make_sample_theatre.py --out sample_terrain
+
+database: $(STAMP)  ## rebuild configs/st_database.csv from ../shared/data/literature
+	$(BIN)/python scripts/build_st_database.py --literature ../shared/data/literature --out configs/st_database.csv
+
+clean:  ## remove the environment and outputs
+	rm -rf $(VENV) out .pytest_cache

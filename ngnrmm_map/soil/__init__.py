@@ -1,0 +1,1 @@
+"""Soil state and the Simple Terramechanics soil database."""
