@@ -50,7 +50,7 @@ def relative_density(dry_density_g_cm3, specific_gravity, e_min, e_max):
     """Relative density Dr = (e_max - e)/(e_max - e_min) [-], for coarse-grained soils.
 
     >>> round(float(relative_density(1.6, 2.65, 0.5, 0.9)), 4)
-    0.8594
+    0.6094
     """
     e = void_ratio(dry_density_g_cm3, specific_gravity)
     return (e_max - e) / (e_max - e_min)

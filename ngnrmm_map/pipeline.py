@@ -1,0 +1,380 @@
+"""The raster pipeline: align inputs, evaluate the per-cell model on dask chunks, write COGs.
+
+Outputs are written to a temporary folder inside the output folder and moved into place only
+when every file is complete, so a failed run leaves what was there before untouched.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import platform
+import shutil
+import sys
+import threading
+import time
+import uuid
+from contextlib import nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+
+import dask
+import dask.array as da
+import numpy as np
+import rasterio
+from rasterio.shutil import copy as rio_copy
+
+from . import __version__, codes
+from .config import ResolvedRun
+from .errors import InputError, OutputExistsError
+from .grid import Grid
+from .model import Gear, evaluate_cells, soil_from_database
+from .soil.database import SoilDatabase
+from .terrain import constant_layer, grade_from_dem, raster_classes, raster_layer, vector_classes
+
+log = logging.getLogger(__name__)
+
+FLOAT_NODATA = -9999.0
+
+#: Per-chunk model outputs, in the order of the stacked block array.
+BLOCK_FIELDS = ("go", "speed_kph", "limiting_factor", "sinkage_m", "motion_resistance_coef",
+                "max_slope_traction_pct", "max_slope_power_pct", "operating_slip", "grade_pct",
+                "saturation", "db_extrapolated", "pz_extrapolated")
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    name: str
+    field: str
+    dtype: str
+    nodata: float
+    description: str
+    units: str
+    resampling: str
+    intermediate: bool = False
+
+
+OUTPUTS = (
+    OutputSpec("go_nogo.tif", "go", "uint8", codes.UINT8_NODATA, "GO/NOGO (1 GO, 0 NOGO)", "class", "NEAREST"),
+    OutputSpec("speed_made_good_kph.tif", "speed_kph", "float32", FLOAT_NODATA,
+               "speed made good (harmonic mean of up- and downhill speed on the steepest slope; 0 where NOGO)", "km/h", "AVERAGE"),
+    OutputSpec("limiting_factor.tif", "limiting_factor", "uint8", codes.UINT8_NODATA,
+               "limiting factor of speed or cause of NOGO", "class", "NEAREST"),
+    OutputSpec("sinkage_m.tif", "sinkage_m", "float32", FLOAT_NODATA, "static wheel sinkage", "m", "AVERAGE", True),
+    OutputSpec("motion_resistance_coef.tif", "motion_resistance_coef", "float32", FLOAT_NODATA,
+               "soil compaction motion-resistance coefficient mu_soil", "1", "AVERAGE", True),
+    OutputSpec("max_slope_traction_pct.tif", "max_slope_traction_pct", "float32", FLOAT_NODATA,
+               "traction-limited max slope at design slip", "%", "AVERAGE", True),
+    OutputSpec("max_slope_power_pct.tif", "max_slope_power_pct", "float32", FLOAT_NODATA,
+               "power-limited max slope at the minimum speed", "%", "AVERAGE", True),
+    OutputSpec("operating_slip.tif", "operating_slip", "float32", FLOAT_NODATA,
+               "operating slip uphill on the cell's steepest slope", "1", "AVERAGE", True),
+    OutputSpec("slope_pct.tif", "grade_pct", "float32", FLOAT_NODATA, "steepest slope (Horn)", "%", "AVERAGE", True),
+    OutputSpec("saturation.tif", "saturation", "float32", FLOAT_NODATA, "degree of saturation", "1", "AVERAGE", True),
+)
+
+
+# --------------------------------------------------------------------------- per-chunk model
+def _check_range(a, lo, hi, layer, path, what):
+    finite = a[np.isfinite(a)]
+    if finite.size == 0:
+        return
+    amin, amax = float(finite.min()), float(finite.max())
+    if (lo is not None and amin < lo) or (hi is not None and amax > hi):
+        rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+        raise InputError(f"values out of physical range: found {amin:.4g}..{amax:.4g} {what}, expected {rng}",
+                         path=path, layer=layer)
+
+
+def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths):
+    _check_range(w, 0.0, 1000.0, "moisture", paths["moisture"], "% (gravimetric, dry basis)")
+    _check_range(rho, 0.5, 2.8, "density", paths["density"], "g/cm3")
+    _check_range(temp, -80.0, 80.0, "temperature", paths["temperature"], "degC")
+    _check_range(depth, 0.0, None, "layer_depth", paths["layer_depth"], "m")
+    soil = soil_from_database(db, cls, w, rho, temp, depth, gear.width, gear.lug_fraction, options)
+    soil.valid = soil.valid & np.isfinite(grade)
+    out = evaluate_cells(soil, gear, grade)
+    stack = np.empty((len(BLOCK_FIELDS),) + cls.shape, dtype=np.float32)
+    out["grade_pct"] = np.where(soil.valid, 100.0 * grade, np.nan)
+    out["saturation"] = np.where(soil.valid, soil.saturation, np.nan)
+    out["db_extrapolated"] = soil.extrapolated & soil.valid
+    for i, f in enumerate(BLOCK_FIELDS):
+        key = {"db_extrapolated": "db_extrapolated"}.get(f, f)
+        stack[i] = out[key]
+    return stack
+
+
+# --------------------------------------------------------------------------- writing
+class _WindowWriter:
+    """A dask ``store`` target writing windows into an open GeoTIFF under a shared lock."""
+
+    def __init__(self, dataset, lock, cast):
+        self.ds = dataset
+        self.lock = lock
+        self.cast = cast
+        self.dtype = np.dtype(dataset.dtypes[0])
+        self.shape = (dataset.height, dataset.width)
+        self.ndim = 2
+
+    def __setitem__(self, key, value):
+        rows, cols = key
+        win = rasterio.windows.Window(cols.start, rows.start, cols.stop - cols.start, rows.stop - rows.start)
+        data = self.cast(value)
+        with self.lock:
+            self.ds.write(data, 1, window=win)
+
+
+def _cast_for(spec: OutputSpec):
+    if spec.dtype == "uint8":
+        def cast(v):
+            return np.where(np.isfinite(v), v, spec.nodata).astype(np.uint8)
+    else:
+        def cast(v):
+            return np.where(np.isfinite(v), v, spec.nodata).astype(np.float32)
+    return cast
+
+
+def _tags(spec: OutputSpec, run: ResolvedRun):
+    t = {"units": spec.units, "model": "simple_terramechanics", "vehicle": run.vehicle.name,
+         "software": f"ngnrmm-map {__version__}", "run_name": run.config.name}
+    if spec.field == "limiting_factor":
+        t["code_table"] = json.dumps(codes.LIMITING_FACTORS)
+        for k, v in codes.LIMITING_FACTORS.items():
+            t[f"CODE_{k}"] = v
+        t["CODE_255"] = "nodata"
+    if spec.field == "go":
+        t["code_table"] = json.dumps({1: "GO", 0: "NOGO", 255: "nodata"})
+    return t
+
+
+def _blocksize(chunks):
+    for b in (512, 256, 128, 64, 32, 16):
+        if chunks % b == 0:
+            return b
+    return 256
+
+
+def _to_cog(tmp_tif: Path, dst: Path, spec: OutputSpec):
+    rio_copy(str(tmp_tif), str(dst), driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=512,
+             OVERVIEWS="AUTO", RESAMPLING=spec.resampling, OVERVIEW_RESAMPLING=spec.resampling,
+             BIGTIFF="IF_SAFER", NUM_THREADS="ALL_CPUS")
+
+
+# --------------------------------------------------------------------------- the run
+def build_inputs(run: ResolvedRun, grid: Grid, chunks: int):
+    cfg = run.config.inputs
+    layers = {}
+    paths = {}
+    for name in ("moisture", "density", "temperature", "layer_depth"):
+        v = getattr(cfg, name)
+        if isinstance(v, (int, float)):
+            layers[name] = constant_layer(v, grid, chunks)
+            paths[name] = f"(constant {v})"
+        else:
+            p = run.resolve(v)
+            layers[name] = raster_layer(p, grid, name, chunks)
+            paths[name] = str(p)
+    u = cfg.uscs
+    if isinstance(u, str):
+        p = run.resolve(u)
+        if p.suffix.lower() in (".gpkg", ".shp", ".geojson", ".json", ".fgb"):
+            layers["uscs"] = vector_classes(p, grid, chunks)
+        else:
+            layers["uscs"] = raster_classes(p, grid, chunks)
+    elif hasattr(u, "field"):
+        p = run.resolve(u.path)
+        layers["uscs"] = vector_classes(p, grid, chunks, field=u.field, vlayer=u.layer)
+    else:
+        p = run.resolve(u.path)
+        layers["uscs"] = raster_classes(p, grid, chunks, codes=u.codes)
+    paths["uscs"] = str(p)
+    dem_path = run.resolve(cfg.dem)
+    layers["dem"] = raster_layer(dem_path, grid, "dem", chunks)
+    paths["dem"] = str(dem_path)
+    return layers, paths
+
+
+def target_grid(run: ResolvedRun) -> Grid:
+    g = run.config.grid
+    if g.like is not None:
+        if g.like not in ("dem", "moisture", "density", "temperature", "layer_depth", "uscs"):
+            raise InputError(f"grid.like must name an input layer, got '{g.like}'", path=run.path, layer="grid")
+        p = run.input_path(g.like)
+        if p is None:
+            raise InputError(f"grid.like names '{g.like}', which is a constant, not a raster", path=run.path, layer="grid")
+        if not p.exists():
+            raise InputError("file not found", path=p, layer=g.like)
+        grid = Grid.from_raster(p, layer=g.like)
+    else:
+        grid = Grid.from_bounds(g.crs, g.resolution, g.bounds)
+    grid.check_projected()
+    return grid
+
+
+def prepare_output_dir(out_dir: Path, overwrite: bool, intermediates: bool, quicklook: bool):
+    names = [o.name for o in OUTPUTS if intermediates or not o.intermediate] + ["manifest.json"]
+    if quicklook:
+        names.append("quicklook.png")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputExistsError(f"output '{out_dir}' exists and is not a folder")
+    existing = [n for n in names if (out_dir / n).exists()]
+    if existing and not overwrite:
+        raise OutputExistsError(f"output folder '{out_dir}' already holds {', '.join(existing)}; "
+                                "pass --overwrite to replace them")
+    return names
+
+
+def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, progress=True,
+                 scheduler="threads", intermediates=None) -> dict:
+    """Map a theatre: read and align inputs, evaluate the model, write outputs atomically.
+
+    Returns the manifest (also written to ``manifest.json``).
+    """
+    t0 = time.perf_counter()
+    timings = {}
+    chunks = int(chunks or run.config.chunks)
+    intermediates = run.config.outputs.intermediates if intermediates is None else intermediates
+    out_dir = Path(out_dir) if out_dir is not None else run.resolve(run.config.outputs.dir)
+    prepare_output_dir(out_dir, overwrite, intermediates, run.config.outputs.quicklook)
+
+    db = SoilDatabase.from_csv(run.database_path)
+    grid = target_grid(run)
+    layers, paths = build_inputs(run, grid, chunks)
+    grade = grade_from_dem(layers["dem"], grid)
+    gear = Gear.from_vehicle(run.vehicle)
+    timings["setup_s"] = time.perf_counter() - t0
+
+    stack = da.map_blocks(
+        _model_block, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
+        layers["layer_depth"], grade, db=db, gear=gear, options=run.model, paths=paths,
+        dtype=np.float32, new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
+    idx = {f: i for i, f in enumerate(BLOCK_FIELDS)}
+    specs = [o for o in OUTPUTS if intermediates or not o.intermediate]
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp_dir = out_dir / f".ngnrmm-tmp-{uuid.uuid4().hex[:8]}"
+    tmp_dir.mkdir()
+    try:
+        lock = threading.Lock()
+        datasets, targets, sources = [], [], []
+        bs = _blocksize(chunks)
+        for spec in specs:
+            prof = dict(driver="GTiff", width=grid.width, height=grid.height, count=1, dtype=spec.dtype,
+                        crs=grid.crs, transform=grid.transform, nodata=spec.nodata, tiled=True,
+                        blockxsize=bs, blockysize=bs, compress="deflate", BIGTIFF="IF_SAFER")
+            ds = rasterio.open(tmp_dir / ("stage-" + spec.name), "w", **prof)
+            ds.set_band_description(1, spec.description)
+            ds.update_tags(**_tags(spec, run))
+            ds.update_tags(1, units=spec.units)
+            datasets.append(ds)
+            targets.append(_WindowWriter(ds, lock, _cast_for(spec)))
+            sources.append(stack[idx[spec.field]])
+        # Summary statistics ride along in the same pass over the data.
+        go_a = stack[idx["go"]]
+        smg_a = stack[idx["speed_kph"]]
+        lf_a = stack[idx["limiting_factor"]]
+        stats_graph = {
+            "valid_cells": da.isfinite(go_a).sum(),
+            "go_cells": (go_a == 1).sum(),
+            "smg_min_go": da.nanmin(da.where(go_a == 1, smg_a, np.nan)),
+            "smg_max": da.nanmax(smg_a),
+            "smg_mean_go": da.nanmean(da.where(go_a == 1, smg_a, np.nan)),
+            "limiting_counts": da.bincount(da.where(da.isfinite(go_a), lf_a, 0).astype(np.int64).ravel(), minlength=256),
+            "db_extrapolated_cells": (stack[idx["db_extrapolated"]] == 1).sum(),
+            "pz_extrapolated_cells": (stack[idx["pz_extrapolated"]] == 1).sum(),
+        }
+        t1 = time.perf_counter()
+        stored = da.store(sources, targets, lock=False, compute=False)
+        bar = _progress_bar() if progress else nullcontext()
+        with bar, dask.config.set(scheduler=scheduler), np.errstate(all="ignore"):
+            _, stats = dask.compute(stored, stats_graph)
+        for ds in datasets:
+            ds.close()
+        timings["compute_write_s"] = time.perf_counter() - t1
+
+        t2 = time.perf_counter()
+        for spec in specs:
+            _to_cog(tmp_dir / ("stage-" + spec.name), tmp_dir / spec.name, spec)
+            (tmp_dir / ("stage-" + spec.name)).unlink()
+        timings["cog_s"] = time.perf_counter() - t2
+
+        summary = _summary(stats)
+        if run.config.outputs.quicklook:
+            t3 = time.perf_counter()
+            from .quicklook import write_quicklook
+            write_quicklook(tmp_dir, tmp_dir / "quicklook.png", title=f"{run.config.name}: {run.vehicle.name}")
+            timings["quicklook_s"] = time.perf_counter() - t3
+        timings["total_s"] = time.perf_counter() - t0
+        manifest = _manifest(run, grid, paths, chunks, specs, summary, timings, scheduler)
+        (tmp_dir / "manifest.json").write_text(json.dumps(manifest, indent=2, default=str))
+        for f in sorted(tmp_dir.iterdir()):
+            os.replace(f, out_dir / f.name)
+    finally:
+        for ds in locals().get("datasets", []):
+            if not ds.closed:
+                ds.close()
+        shutil.rmtree(tmp_dir, ignore_errors=True)
+    return manifest
+
+
+def _progress_bar():
+    from dask.diagnostics import ProgressBar
+    return ProgressBar(minimum=1.0, out=sys.stderr)
+
+
+def _summary(stats):
+    valid = int(stats["valid_cells"])
+    go = int(stats["go_cells"])
+    counts = np.asarray(stats["limiting_counts"])
+    return {
+        "valid_cells": valid,
+        "go_cells": go,
+        "go_fraction": go / valid if valid else None,
+        "speed_made_good_kph": {"min_go": _f(stats["smg_min_go"]), "mean_go": _f(stats["smg_mean_go"]),
+                                "max": _f(stats["smg_max"])},
+        "limiting_factor_cells": {codes.LIMITING_FACTORS[k]: int(counts[k]) for k in codes.LIMITING_FACTORS},
+        "database_extrapolated_cells": int(stats["db_extrapolated_cells"]),
+        "pz_beyond_pmax_cells": int(stats["pz_extrapolated_cells"]),
+    }
+
+
+def _f(x):
+    x = float(x)
+    return None if not np.isfinite(x) else round(x, 4)
+
+
+def _manifest(run, grid, paths, chunks, specs, summary, timings, scheduler):
+    import pyproj
+    import xarray  # noqa: F401 - version only
+    import importlib.metadata as md
+
+    def ver(pkg):
+        try:
+            return md.version(pkg)
+        except md.PackageNotFoundError:
+            return None
+
+    inputs = {}
+    for layer, p in paths.items():
+        q = Path(p)
+        inputs[layer] = {"path": p, "bytes": q.stat().st_size if q.exists() else None}
+    inputs["vehicle"] = {"path": str(run.vehicle_path)}
+    inputs["database"] = {"path": str(run.database_path)}
+    return {
+        "software": {"ngnrmm_map": __version__, "python": platform.python_version(),
+                     "numpy": np.__version__, "dask": dask.__version__, "rasterio": rasterio.__version__,
+                     "gdal": rasterio.__gdal_version__, "pyproj": pyproj.__version__, "pandas": ver("pandas")},
+        "run": {"name": run.config.name, "config_file": str(run.path), "scheduler": scheduler, "chunks": chunks,
+                "model_config": None if run.model_config_path is None else str(run.model_config_path)},
+        "config": run.config.model_dump(mode="json", by_alias=True),
+        "vehicle": run.vehicle.model_dump(mode="json"),
+        "model": run.model.model_dump(mode="json"),
+        "grid": {"crs": grid.crs.to_string(), "transform": list(grid.transform)[:6], "width": grid.width,
+                 "height": grid.height, "resolution_m": grid.res, "bounds": grid.bounds},
+        "inputs": inputs,
+        "outputs": [s.name for s in specs] + (["quicklook.png"] if run.config.outputs.quicklook else []),
+        "limiting_factor_codes": codes.LIMITING_FACTORS,
+        "summary": summary,
+        "timings_s": {k: round(v, 3) for k, v in timings.items()},
+    }

@@ -1,0 +1,56 @@
+"""Quicklook PNG of a run's main outputs (read back from the written GeoTIFFs, decimated)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rasterio
+
+from .codes import LIMITING_FACTORS
+
+_LF_COLOURS = {1: "#2c7bb6", 2: "#abd9e9", 3: "#d7191c", 4: "#8c510a", 5: "#fdae61", 6: "#4575b4", 7: "#762a83"}
+
+
+def _read_small(path: Path, max_side=800):
+    with rasterio.open(path) as src:
+        f = max(1, int(np.ceil(max(src.width, src.height) / max_side)))
+        a = src.read(1, out_shape=(max(1, src.height // f), max(1, src.width // f)), masked=True)
+        return a, src.bounds
+
+
+def write_quicklook(folder: Path, png: Path, title: str = ""):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    go, b = _read_small(folder / "go_nogo.tif")
+    smg, _ = _read_small(folder / "speed_made_good_kph.tif")
+    lf, _ = _read_small(folder / "limiting_factor.tif")
+    ext = (b.left, b.right, b.bottom, b.top)
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
+    cm = ListedColormap(["#d7191c", "#1a9641"])
+    im = axes[0].imshow(go, cmap=cm, vmin=-0.5, vmax=1.5, extent=ext, interpolation="nearest")
+    cb = fig.colorbar(im, ax=axes[0], ticks=[0, 1], shrink=0.8)
+    cb.ax.set_yticklabels(["NOGO", "GO"])
+    gf = float(np.ma.mean(go == 1)) if go.count() else float("nan")
+    axes[0].set_title(f"GO/NOGO (GO {100 * gf:.1f}% of mapped cells)")
+    im = axes[1].imshow(smg, cmap="viridis", extent=ext, interpolation="nearest")
+    fig.colorbar(im, ax=axes[1], label="km/h", shrink=0.8)
+    axes[1].set_title("speed made good")
+    keys = sorted(LIMITING_FACTORS)
+    cmap = ListedColormap([_LF_COLOURS[k] for k in keys])
+    norm = BoundaryNorm([k - 0.5 for k in keys] + [keys[-1] + 0.5], cmap.N)
+    im = axes[2].imshow(lf, cmap=cmap, norm=norm, extent=ext, interpolation="nearest")
+    cb = fig.colorbar(im, ax=axes[2], ticks=keys, shrink=0.8)
+    cb.ax.set_yticklabels([LIMITING_FACTORS[k] for k in keys])
+    axes[2].set_title("limiting factor")
+    for ax in axes:
+        ax.set_xlabel("easting [m]")
+        ax.ticklabel_format(style="plain")
+        ax.tick_params(labelsize=7)
+    axes[0].set_ylabel("northing [m]")
+    fig.suptitle(title)
+    fig.savefig(png, dpi=90)
+    plt.close(fig)

@@ -1,0 +1,209 @@
+"""Read and align inputs onto the target grid, lazily, chunk by chunk; slope from the DEM.
+
+Every raster input is read through a GDAL warped VRT onto the target grid (nearest for classes,
+bilinear for fields), one dask chunk at a time, so no raster is ever held whole. A vector soil
+map is reprojected once and rasterised per chunk.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import dask.array as da
+import numpy as np
+import rasterio
+from rasterio.enums import Resampling
+from rasterio.errors import RasterioIOError
+from rasterio.vrt import WarpedVRT
+from rasterio.warp import transform_bounds
+from rasterio.windows import Window
+
+from .codes import CLASS_INDEX, DEFAULT_USCS_CODES, NODATA_CODE, canonical_class, known_class_names
+from .errors import GridError, InputError, UnknownSoilClassError
+from .grid import Grid
+
+
+def _open_checked(path, layer):
+    path = Path(path)
+    if not path.exists():
+        raise InputError("file not found", path=path, layer=layer)
+    try:
+        src = rasterio.open(path)
+    except RasterioIOError as exc:
+        raise InputError(f"cannot be read as a raster ({exc})", path=path, layer=layer) from None
+    if src.crs is None:
+        src.close()
+        raise InputError("has no CRS", path=path, layer=layer)
+    return src
+
+
+def _check_overlap(src_bounds, src_crs, grid: Grid, path, layer):
+    try:
+        b = transform_bounds(src_crs, grid.crs, *src_bounds, densify_pts=21)
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(f"its CRS cannot be transformed to the grid's ({exc})", path=path, layer=layer) from None
+    g = grid.bounds
+    if not (b[0] < g[2] and b[2] > g[0] and b[1] < g[3] and b[3] > g[1]):
+        raise GridError(f"layer '{layer}', file '{path}': does not overlap the target grid "
+                        f"(input bounds {tuple(round(v, 1) for v in b)} vs grid {tuple(round(v, 1) for v in g)} "
+                        f"in {grid.crs.to_string()})")
+
+
+class WarpedRasterSource:
+    """Array-like view of one raster band on the target grid; each slice is read from disk.
+
+    Float layers come back as float32 with NaN where nodata (or outside the source); class
+    layers as int32 with ``fill`` there. Usable with ``dask.array.from_array``.
+    """
+
+    def __init__(self, path, grid: Grid, layer: str, categorical: bool = False):
+        self.path = str(path)
+        self.grid = grid
+        self.layer = layer
+        self.categorical = categorical
+        with _open_checked(path, layer) as src:
+            _check_overlap(src.bounds, src.crs, grid, path, layer)
+            self.src_nodata = src.nodata
+            self.src_dtype = src.dtypes[0]
+        self.shape = grid.shape
+        self.ndim = 2
+        self.dtype = np.dtype("int32") if categorical else np.dtype("float32")
+
+    def __getitem__(self, key):
+        rows, cols = key
+        r0, r1, _ = rows.indices(self.shape[0])
+        c0, c1, _ = cols.indices(self.shape[1])
+        window = Window(c0, r0, c1 - c0, r1 - r0)
+        resampling = Resampling.nearest if self.categorical else Resampling.bilinear
+        try:
+            with rasterio.open(self.path) as src, WarpedVRT(
+                    src, crs=self.grid.crs, transform=self.grid.transform, width=self.grid.width,
+                    height=self.grid.height, resampling=resampling) as vrt:
+                a = vrt.read(1, window=window, masked=True)
+        except RasterioIOError as exc:
+            raise InputError(f"read failed ({exc})", path=self.path, layer=self.layer) from None
+        if self.categorical:
+            return np.ma.filled(a.astype(np.int64), -1).astype(np.int32)
+        return np.ma.filled(a.astype(np.float32), np.nan)
+
+
+def raster_layer(path, grid: Grid, layer: str, chunks: int, categorical=False) -> da.Array:
+    src = WarpedRasterSource(path, grid, layer, categorical)
+    return da.from_array(src, chunks=(chunks, chunks), lock=False, asarray=True, fancy=False,
+                         name=f"read-{layer}-{abs(hash((src.path, grid)))}")
+
+
+def constant_layer(value: float, grid: Grid, chunks: int) -> da.Array:
+    return da.full(grid.shape, float(value), dtype=np.float32, chunks=(chunks, chunks))
+
+
+# --------------------------------------------------------------------------- soil classes
+def _code_lookup(codes: dict[int, str], path, layer):
+    """Array mapping source code -> internal class index; unknown codes raise on use."""
+    internal = {}
+    for code, name in codes.items():
+        c = canonical_class(name)
+        if c is None:
+            raise UnknownSoilClassError(f"code table entry {code}: unknown class '{name}' "
+                                        f"(known: {', '.join(known_class_names())})", path=path, layer=layer)
+        internal[int(code)] = CLASS_INDEX[c]
+    return internal
+
+
+def _remap_block(block, mapping: dict[int, int], src_nodata, path, layer):
+    out = np.zeros(block.shape, dtype=np.uint8)
+    nodata = block < 0
+    if src_nodata is not None:
+        nodata |= block == int(src_nodata)
+    nodata |= block == NODATA_CODE
+    vals = np.unique(block[~nodata])
+    unknown = [int(v) for v in vals if int(v) not in mapping]
+    if unknown:
+        table = ", ".join(f"{k} {v}" for k, v in sorted({**{0: 'nodata'}, **{c: DEFAULT_USCS_CODES.get(i, '?') for c, i in mapping.items()}}.items()))
+        raise UnknownSoilClassError(f"unknown USCS code(s) {unknown[:10]} (known codes: {table})",
+                                    path=path, layer=layer)
+    for v in vals:
+        out[block == v] = mapping[int(v)]
+    return out
+
+
+def raster_classes(path, grid: Grid, chunks: int, codes: Optional[dict[int, str]] = None,
+                   layer="uscs") -> da.Array:
+    """USCS class raster (codes via ``codes`` or the default table) as internal class indices."""
+    mapping = _code_lookup(codes or DEFAULT_USCS_CODES, path, layer)
+    src = WarpedRasterSource(path, grid, layer, categorical=True)
+    arr = da.from_array(src, chunks=(chunks, chunks), lock=False, asarray=True, fancy=False,
+                        name=f"read-{layer}-{abs(hash((src.path, grid)))}")
+    return arr.map_blocks(_remap_block, mapping, src.src_nodata, str(path), layer, dtype=np.uint8)
+
+
+def vector_classes(path, grid: Grid, chunks: int, field: str = "USCS", vlayer=None, layer="uscs") -> da.Array:
+    """Rasterise a polygon soil map's class field onto the grid (chunk by chunk)."""
+    import geopandas as gpd
+    from rasterio.features import rasterize
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError("file not found", path=path, layer=layer)
+    try:
+        gdf = gpd.read_file(path, layer=vlayer)
+    except Exception as exc:  # noqa: BLE001 - pyogrio raises several types
+        raise InputError(f"cannot be read as a vector soil map ({exc})", path=path, layer=layer) from None
+    if gdf.crs is None:
+        raise InputError("has no CRS", path=path, layer=layer)
+    if field not in gdf.columns:
+        raise InputError(f"has no field '{field}' (fields: {', '.join(c for c in gdf.columns if c != 'geometry')})",
+                         path=path, layer=layer)
+    names = gdf[field].astype(str)
+    canon = names.map(canonical_class)
+    bad = sorted(set(names[canon.isna()]))
+    if bad:
+        raise UnknownSoilClassError(f"field '{field}' has unknown class value(s) {bad[:10]} "
+                                    f"(known: {', '.join(known_class_names())})", path=path, layer=layer)
+    _check_overlap(tuple(gdf.total_bounds), gdf.crs, grid, path, layer)
+    gdf = gdf.assign(_code=canon.map(CLASS_INDEX).astype(np.uint8)).to_crs(grid.crs)
+    gdf = gdf[~gdf.geometry.is_empty & gdf.geometry.notna()]
+    geoms = list(gdf.geometry.values)
+    vals = gdf["_code"].to_numpy()
+    sindex = gdf.sindex
+
+    def block(block_info=None):
+        (r0, r1), (c0, c1) = block_info[None]["array-location"]
+        t = grid.window_transform(r0, c0)
+        x0, y1 = t.c, t.f
+        x1, y0 = x0 + t.a * (c1 - c0), y1 + t.e * (r1 - r0)
+        idx = sindex.query(__import__("shapely").box(x0, y0, x1, y1))
+        shapes = [(geoms[i], int(vals[i])) for i in idx]
+        if not shapes:
+            return np.zeros((r1 - r0, c1 - c0), np.uint8)
+        return rasterize(shapes, out_shape=(r1 - r0, c1 - c0), transform=t, fill=0, dtype="uint8")
+
+    return da.map_blocks(block, dtype=np.uint8, chunks=da.core.normalize_chunks((chunks, chunks), grid.shape),
+                         name=f"rasterize-{layer}-{abs(hash((str(path), grid)))}")
+
+
+# --------------------------------------------------------------------------- slope
+def horn_grade(dem_block, xres, yres):
+    """Steepest grade tan(theta) [-] by Horn's (1981) 3x3 finite differences.
+
+    dz/dx = ((c + 2f + i) - (a + 2d + g)) / (8 xres), dz/dy likewise with rows; the block has a
+    one-cell halo, which is trimmed. Horn, B.K.P. (1981), Hill shading and the reflectance map,
+    Proc. IEEE 69(1).
+    """
+    z = dem_block.astype(np.float64)
+    a, b, c = z[:-2, :-2], z[:-2, 1:-1], z[:-2, 2:]
+    d, f = z[1:-1, :-2], z[1:-1, 2:]
+    g, h, i = z[2:, :-2], z[2:, 1:-1], z[2:, 2:]
+    dzdx = ((c + 2 * f + i) - (a + 2 * d + g)) / (8.0 * xres)
+    dzdy = ((g + 2 * h + i) - (a + 2 * b + c)) / (8.0 * yres)
+    out = np.full(z.shape, np.nan, dtype=np.float32)
+    out[1:-1, 1:-1] = np.hypot(dzdx, dzdy)
+    return out
+
+
+def grade_from_dem(dem: da.Array, grid: Grid) -> da.Array:
+    """Grade tan(theta) on chunks with a one-cell halo (edges use the nearest cell)."""
+    xres, yres = grid.res
+    return da.map_overlap(horn_grade, dem, depth=1, boundary="nearest", dtype=np.float32,
+                          xres=xres, yres=yres)
