@@ -1,0 +1,1 @@
+"""Command-line interface: thin wrappers that parse, validate and call one library function."""
