@@ -1,0 +1,16 @@
+# The sample theatre: the real Jacksboro fault DEM (Tennessee) with synthetic soil layers
+# (see sample_terrain/README.md), mapped for the light 4x4 utility vehicle.
+name: sample
+base_dir: ..                       # relative paths below resolve against the repository root
+grid: {like: dem}
+inputs:
+  dem: sample_terrain/dem.tif
+  uscs: {path: sample_terrain/soils.gpkg, field: USCS}
+  moisture: sample_terrain/moisture_pct.tif            # gravimetric %, dry basis
+  density: sample_terrain/dry_density_g_cm3.tif         # g/cm3
+  temperature: sample_terrain/temperature_c.tif         # degC
+  layer_depth: sample_terrain/layer_depth_m.tif         # m
+vehicle: configs/vehicles/light_utility_4x4.yaml
+database: configs/st_database.csv
+outputs: {dir: out/sample, intermediates: true}
+chunks: 256
