@@ -223,8 +223,9 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None) -> dict:
 
     z_soft, buried = solve_sinkage(W_w, gear.width, gear.radius, gear.deflection,
                                    soil.k1, soil.n1, soil.k2, soil.n2, soil.layer_depth)
-    z = np.where(firm, 0.0, z_soft)
-    buried = buried & ~firm
+    impassable = np.asarray(soil.impassable, bool)
+    z = np.where(firm | impassable, 0.0, z_soft)
+    buried = buried & ~firm & ~impassable
     L = contact_length(z, gear.radius, gear.deflection)
     mu_wheel = compaction_resistance_coef(z, W_w, gear.width, soil.k1, soil.n1, soil.k2, soil.n2, soil.layer_depth)
     mu_soil = np.where(firm, 0.0, mu_wheel / gear.n_axles)
@@ -257,6 +258,7 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None) -> dict:
                                    soil.K, firm, gear.firm_mu, gear.firm_slip_ref)
     out["operating_slip"] = slip_up
     valid = np.asarray(soil.valid, bool) & np.isfinite(z)
+    mu_soil = np.where(impassable, np.nan, mu_soil)
 
     if not gear.has_powertrain:
         nan = np.full(np.shape(z), np.nan)

@@ -1,0 +1,361 @@
+"""The Simple Terramechanics (ST) soil database: loader, validation and vectorised lookup.
+
+The database is a CSV table (``configs/st_database.csv``, built by
+``scripts/build_st_database.py``; schema and provenance in ``docs/st_database.md``) with one row
+per USCS class and soil state. The state is the degree of saturation S [-] (0 dry, 1 saturated),
+which the seed names the moisture measure "most relevant to mobility" [3].
+
+Units (as the CSV columns)
+--------------------------
+- Bekker pressure-sinkage p = (kc/b + kphi) z^n [1]: p in kPa, z and b in m, so ``kc`` in
+  kN/m^(n+1) and ``kphi`` in kN/m^(n+2); ``n`` [-]. Second layer ``n2``, ``kc2``, ``kphi2`` the same.
+- Janosi-Hanamoto shear tau = (c + p tan phi)(1 - exp(-j/K)) [2]: ``c_*`` in kPa, ``phi_*`` in
+  degrees, ``K_*`` in m; ``*_ss`` soil-soil (grouser ring), ``*_rs`` rubber-soil (rubber ring).
+- ``pmax``, ``pmax2``: upper end of the pressure range the p-z law is valid to [kPa].
+- ``K0`` [kN/m^3], ``Au`` [kN/m^4]: Wong's unload/reload stiffness k_u = K0 + Au z_u [1].
+
+Interpolation rule (within one class, between the rows that bracket S)
+----------------------------------------------------------------------
+- linear in S for n, c, phi, K of both shear sets, n2, pmax, pmax2, K0, Au;
+- for kc and kphi (and kc2, kphi2 with n2) the pressure contributions kc z_ref^n and
+  kphi z_ref^n at z_ref = 0.05 m are interpolated linearly and divided by z_ref^n(S), so that
+  pressure, not the dimension-laden modulus, is interpolated; at z_ref the interpolated law
+  gives exactly the linear interpolation of the two rows' pressures for any plate width b;
+- at a row's own S the row's values are returned exactly; a value that is blank in either
+  bracketing row is NaN in between;
+- outside a class's S range the end row is used (clamped) and ``extrapolated`` is True, as it is
+  for S > 1 (oversaturated input);
+- non-soil and unknown class codes give NaN and ``extrapolated`` False.
+
+References
+----------
+[1] Wong, J.Y., *Theory of Ground Vehicles*; Bekker, M.G., *Introduction to Terrain-Vehicle
+    Systems* (1969).
+[2] Janosi, Z. and Hanamoto, B. (1961), The analytical determination of drawbar pull as a
+    function of slip for tracked vehicles in deformable soils.
+[3] McCullough et al., Simple Terramechanics in NG-NRMM (seed 000_080f4eba9bab94f7):
+    "Detailed List of ST Database Parameters".
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pandas as pd
+
+from ..codes import DEFAULT_USCS_CODES, USCS_CLASSES
+from ..errors import DatabaseError
+
+#: Reference sinkage for interpolating pressure rather than moduli [m].
+Z_REF_M = 0.05
+
+#: The CSV columns, in order (docs/st_database.md describes each).
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "uscs", "state_saturation", "moisture_pct_ref", "dry_density_ref_g_cm3", "specific_gravity",
+    "e_min", "e_max",
+    "n", "kc_kN_m_n1", "kphi_kN_m_n2", "n_std", "kc_std_kN_m_n1", "kphi_std_kN_m_n2",
+    "c_ss_kPa", "phi_ss_deg", "K_ss_m", "c_ss_std_kPa", "phi_ss_std_deg", "K_ss_std_m",
+    "c_rs_kPa", "phi_rs_deg", "K_rs_m", "c_rs_std_kPa", "phi_rs_std_deg", "K_rs_std_m",
+    "K0_kN_m3", "Au_kN_m4",
+    "n2", "kc2_kN_m_n1", "kphi2_kN_m_n2", "pmax_kPa", "pmax2_kPa",
+    "ci_0_15_kPa", "ci_15_30_kPa", "n_sets",
+    "status", "class_assignment", "source", "test_set", "borrowed_from", "inference_rule", "notes",
+)
+TEXT_COLUMNS: frozenset[str] = frozenset(
+    {"uscs", "status", "class_assignment", "source", "test_set", "borrowed_from",
+     "inference_rule", "notes"})
+NUMERIC_COLUMNS: tuple[str, ...] = tuple(c for c in REQUIRED_COLUMNS if c not in TEXT_COLUMNS)
+#: Columns that may not be blank.
+NON_BLANK_COLUMNS: tuple[str, ...] = (
+    "uscs", "state_saturation", "dry_density_ref_g_cm3", "specific_gravity",
+    "n", "kc_kN_m_n1", "kphi_kN_m_n2", "c_ss_kPa", "phi_ss_deg", "K_ss_m",
+    "c_rs_kPa", "phi_rs_deg", "K_rs_m", "status", "class_assignment", "source",
+)
+STATUS_VALUES = frozenset({"measured", "inferred"})
+CLASS_ASSIGNMENT_VALUES = frozenset({"stated", "assumed"})
+
+#: lookup() output key -> CSV column, for the values interpolated linearly in S.
+_LINEAR_KEYS: dict[str, str] = {
+    "n": "n", "c_ss": "c_ss_kPa", "phi_ss": "phi_ss_deg", "K_ss": "K_ss_m",
+    "c_rs": "c_rs_kPa", "phi_rs": "phi_rs_deg", "K_rs": "K_rs_m", "n2": "n2",
+    "pmax": "pmax_kPa", "pmax2": "pmax2_kPa", "K0": "K0_kN_m3", "Au": "Au_kN_m4",
+}
+#: lookup() output key -> (modulus column, exponent column), interpolated through pressure.
+_PRESSURE_KEYS: dict[str, tuple[str, str]] = {
+    "kc": ("kc_kN_m_n1", "n"), "kphi": ("kphi_kN_m_n2", "n"),
+    "kc2": ("kc2_kN_m_n1", "n2"), "kphi2": ("kphi2_kN_m_n2", "n2"),
+}
+#: Keys returned by :meth:`SoilDatabase.lookup` (besides ``extrapolated``).
+LOOKUP_KEYS: tuple[str, ...] = (
+    "n", "kc", "kphi", "c_ss", "phi_ss", "K_ss", "c_rs", "phi_rs", "K_rs",
+    "n2", "kc2", "kphi2", "pmax", "pmax2", "K0", "Au",
+)
+_CONSTANT_COLUMNS: dict[str, str] = {
+    "specific_gravity": "specific_gravity", "e_min": "e_min", "e_max": "e_max",
+    "dry_density_ref_g_cm3": "dry_density_ref_g_cm3",
+}
+_KEY_STEP = 4.0  # class separation in the flat search key (S is clamped to [0, 1])
+
+
+def _error(path, row, column, problem) -> DatabaseError:
+    where = "header" if row is None else f"row {row}"
+    return DatabaseError(f"soil database '{path}': {where}, column '{column}': {problem}")
+
+
+class SoilDatabase:
+    """ST soil parameters per USCS class and degree of saturation, with vectorised lookup.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The CSV file the table was read from.
+    table : pandas.DataFrame
+        The CSV rows in file order; numeric columns float64 (blank = NaN), text columns str
+        (blank = "").
+    """
+
+    def __init__(self, table: pd.DataFrame, path):
+        self.path = pathlib.Path(path)
+        self.table = table
+        self._build_index()
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_csv(cls, path) -> "SoilDatabase":
+        """Read and validate a database CSV.
+
+        Checks: the file exists and is readable; every column of :data:`REQUIRED_COLUMNS` is
+        present; numeric cells parse as finite numbers; required cells are not blank; n, n2 > 0;
+        phi in [0, 60) deg; K > 0 m; kc, kphi, c >= 0; state_saturation in [0, 1]; status and
+        class_assignment from their vocabularies; inferred rows name their rule; specific
+        gravity and void-ratio limits constant within a class; no two rows of a class at the
+        same saturation; every USCS class present.
+
+        Raises
+        ------
+        DatabaseError
+            naming the file, the 1-based data row (or "header") and the column.
+        """
+        path = pathlib.Path(path)
+        if not path.is_file():
+            raise DatabaseError(f"soil database '{path}': file not found")
+        try:
+            raw = pd.read_csv(path, dtype=str, keep_default_na=False, na_filter=False)
+        except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            raise DatabaseError(f"soil database '{path}': cannot be read as CSV: {exc}") from exc
+        for col in REQUIRED_COLUMNS:
+            if col not in raw.columns:
+                raise _error(path, None, col, "required column missing")
+        table = pd.DataFrame(index=raw.index)
+        for col in raw.columns:
+            text = raw[col].astype(str).str.strip()
+            if col in TEXT_COLUMNS or col not in REQUIRED_COLUMNS:
+                table[col] = text
+                continue
+            values = pd.to_numeric(text.where(text != "", None), errors="coerce").astype(np.float64)
+            bad = (values.isna() & (text != "")) | ~np.isfinite(values.fillna(0.0))
+            if bad.any():
+                i = int(np.flatnonzero(bad.to_numpy())[0])
+                raise _error(path, i + 1, col, f"not a finite number: {raw[col].iloc[i]!r}")
+            table[col] = values
+        _validate(table, path)
+        return cls(table, path)
+
+    # ------------------------------------------------------------------ index
+    def _build_index(self) -> None:
+        t = self.table
+        max_code = max(DEFAULT_USCS_CODES)
+        self._slot_of_code = np.full(max_code + 1, -1, dtype=np.int64)
+        for code, name in DEFAULT_USCS_CODES.items():
+            if name in USCS_CLASSES:
+                self._slot_of_code[code] = USCS_CLASSES.index(name)
+        slot = t["uscs"].map({c: i for i, c in enumerate(USCS_CLASSES)}).to_numpy(np.int64)
+        order = np.lexsort((t["state_saturation"].to_numpy(), slot))
+        self._slot = slot[order]
+        self._S = t["state_saturation"].to_numpy(np.float64)[order]
+        self._key = self._slot * _KEY_STEP + self._S
+        n_cls = len(USCS_CLASSES)
+        self._start = np.searchsorted(self._slot, np.arange(n_cls), side="left")
+        self._count = np.searchsorted(self._slot, np.arange(n_cls), side="right") - self._start
+        last = self._start + np.maximum(self._count, 1) - 1
+        self._smin = self._S[np.minimum(self._start, len(self._S) - 1)]
+        self._smax = self._S[np.minimum(last, len(self._S) - 1)]
+        self._values = {key: t[col].to_numpy(np.float64)[order] for key, col in _LINEAR_KEYS.items()}
+        self._moduli = {}
+        for key, (kcol, ncol) in _PRESSURE_KEYS.items():
+            k = t[kcol].to_numpy(np.float64)[order]
+            n = t[ncol].to_numpy(np.float64)[order]
+            self._moduli[key] = (k, n, k * Z_REF_M ** n)
+        first = self._start  # every class is present (validated), so start is a row of the class
+        self._constants = {key: t[col].to_numpy(np.float64)[order][first]
+                           for key, col in _CONSTANT_COLUMNS.items()}
+
+    def _slots(self, class_index) -> np.ndarray:
+        """Class slot 0..14 per element (-1 for non-soil, unknown or non-integer codes)."""
+        c = np.asarray(class_index)
+        if c.dtype.kind == "f":
+            finite = np.isfinite(c)
+            ci = np.where(finite, c, -1.0)
+            integral = finite & (ci == np.floor(ci))
+            codes = np.where(integral, ci, -1.0).astype(np.int64)
+        elif c.dtype.kind in "iu":
+            codes = c.astype(np.int64)
+        else:
+            raise TypeError(f"class_index must be an integer (or float) array, not {c.dtype}")
+        in_range = (codes >= 0) & (codes < len(self._slot_of_code))
+        return np.where(in_range, self._slot_of_code[np.where(in_range, codes, 0)], -1)
+
+    # ------------------------------------------------------------------ queries
+    def class_constants(self, class_index) -> dict[str, np.ndarray]:
+        """Per-class constants for each element of ``class_index``.
+
+        Parameters
+        ----------
+        class_index : array_like of int
+            Codes of :data:`ngnrmm_map.codes.DEFAULT_USCS_CODES` (1..15 = GW..PT).
+
+        Returns
+        -------
+        dict of float64 arrays shaped like ``class_index``
+            ``specific_gravity`` Gs [-], ``e_min`` and ``e_max`` [-] (void-ratio limits; NaN for
+            fine-grained classes) and ``dry_density_ref_g_cm3`` [g/cm3] (the class reference
+            dry density). NaN for non-soil or unknown codes.
+        """
+        slot = self._slots(class_index)
+        ok = slot >= 0
+        safe = np.where(ok, slot, 0)
+        return {key: np.where(ok, vals[safe], np.nan) for key, vals in self._constants.items()}
+
+    def lookup(self, class_index, saturation) -> dict[str, np.ndarray]:
+        """ST parameters per element for USCS class codes and degrees of saturation.
+
+        Parameters
+        ----------
+        class_index : array_like of int
+            Codes of :data:`ngnrmm_map.codes.DEFAULT_USCS_CODES` (1..15 = GW..PT).
+        saturation : array_like of float
+            Degree of saturation S [-]. Broadcast with ``class_index``.
+
+        Returns
+        -------
+        dict of arrays of the broadcast shape
+            float64: ``n`` [-], ``kc`` [kN/m^(n+1)], ``kphi`` [kN/m^(n+2)], ``c_ss`` [kPa],
+            ``phi_ss`` [deg], ``K_ss`` [m], ``c_rs`` [kPa], ``phi_rs`` [deg], ``K_rs`` [m],
+            ``n2`` [-], ``kc2`` [kN/m^(n2+1)], ``kphi2`` [kN/m^(n2+2)], ``pmax`` [kPa],
+            ``pmax2`` [kPa], ``K0`` [kN/m^3], ``Au`` [kN/m^4]; bool ``extrapolated`` (S outside
+            the class's row range, or S > 1). See the module docstring for the interpolation.
+            NaN (and ``extrapolated`` False) for non-soil or unknown codes and for NaN S.
+
+        Examples
+        --------
+        >>> from pathlib import Path
+        >>> db = SoilDatabase.from_csv(Path(__file__).parents[2] / "configs" / "st_database.csv")
+        >>> out = db.lookup([10, 20], [0.7, 0.5])
+        >>> bool(np.isfinite(out["n"][0])), bool(np.isnan(out["n"][1]))
+        (True, True)
+        """
+        slot_raw = self._slots(class_index)
+        s = np.asarray(saturation, dtype=np.float64)
+        slot_raw, s = np.broadcast_arrays(slot_raw, s)
+        valid = (slot_raw >= 0) & np.isfinite(s)
+        slot = np.where(valid, slot_raw, 0)
+
+        start = self._start[slot]
+        count = self._count[slot]
+        smin = self._smin[slot]
+        smax = self._smax[slot]
+        s_cl = np.clip(np.where(valid, s, smin), smin, smax)
+        # Bracketing rows j, j1 (flat, sorted by class then S) and the weight t in [0, 1].
+        j = np.searchsorted(self._key, slot * _KEY_STEP + s_cl, side="right") - 1
+        j = np.clip(j, start, start + np.maximum(count - 2, 0))
+        j1 = np.minimum(j + 1, start + count - 1)
+        dS = self._S[j1] - self._S[j]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(dS > 0, (s_cl - self._S[j]) / np.where(dS > 0, dS, 1.0), 0.0)
+        t = np.clip(t, 0.0, 1.0)
+        at_j = t == 0.0
+        at_j1 = t == 1.0
+
+        def linear(v):
+            a, b = v[j], v[j1]
+            with np.errstate(invalid="ignore"):
+                mid = a * (1.0 - t) + b * t
+            return np.where(at_j, a, np.where(at_j1, b, mid))
+
+        out: dict[str, np.ndarray] = {}
+        for key, vals in self._values.items():
+            out[key] = linear(vals)
+        for key, (k, n, pk) in self._moduli.items():
+            n_i = linear(n)
+            with np.errstate(invalid="ignore", over="ignore"):
+                mid = linear(pk) / Z_REF_M ** n_i
+            out[key] = np.where(at_j, k[j], np.where(at_j1, k[j1], mid))
+        result = {key: np.where(valid, out[key], np.nan) for key in LOOKUP_KEYS}
+        result["extrapolated"] = valid & ((s < smin) | (s > smax) | (s > 1.0))
+        return result
+
+    def rows(self, uscs: str) -> pd.DataFrame:
+        """The table rows of one USCS class, sorted by state_saturation."""
+        sub = self.table[self.table["uscs"] == uscs]
+        return sub.sort_values("state_saturation", kind="stable")
+
+
+def _validate(t: pd.DataFrame, path) -> None:
+    """Row-by-row checks of a parsed table; raises DatabaseError at the first problem."""
+
+    def first_bad(mask, col, problem):
+        mask = np.asarray(mask, dtype=bool)
+        if mask.any():
+            i = int(np.flatnonzero(mask)[0])
+            raise _error(path, i + 1, col, problem(i))
+
+    if len(t) == 0:
+        raise DatabaseError(f"soil database '{path}': no data rows")
+    for col in NON_BLANK_COLUMNS:
+        blank = (t[col] == "") if col in TEXT_COLUMNS else t[col].isna()
+        first_bad(blank, col, lambda i: "value required (blank)")
+    first_bad(~t["uscs"].isin(USCS_CLASSES), "uscs",
+              lambda i: f"unknown USCS class {t['uscs'].iloc[i]!r} (valid: {' '.join(USCS_CLASSES)})")
+
+    def val(col):
+        return lambda i: f"{t[col].iloc[i]!r}"
+
+    present = {c: t[c].notna() for c in NUMERIC_COLUMNS}
+    for col in ("n", "n2"):
+        first_bad(present[col] & ~(t[col] > 0), col, lambda i, c=col: f"exponent must be > 0, got {val(c)(i)}")
+    for col in ("phi_ss_deg", "phi_rs_deg"):
+        first_bad(present[col] & ~((t[col] >= 0) & (t[col] < 60)), col,
+                  lambda i, c=col: f"friction angle must be in [0, 60) deg, got {val(c)(i)}")
+    for col in ("K_ss_m", "K_rs_m"):
+        first_bad(present[col] & ~(t[col] > 0), col, lambda i, c=col: f"shear modulus K must be > 0 m, got {val(c)(i)}")
+    for col in ("kc_kN_m_n1", "kphi_kN_m_n2", "kc2_kN_m_n1", "kphi2_kN_m_n2", "c_ss_kPa", "c_rs_kPa",
+                "pmax_kPa", "pmax2_kPa", "moisture_pct_ref", "ci_0_15_kPa", "ci_15_30_kPa",
+                "n_std", "kc_std_kN_m_n1", "kphi_std_kN_m_n2", "c_ss_std_kPa", "phi_ss_std_deg",
+                "K_ss_std_m", "c_rs_std_kPa", "phi_rs_std_deg", "K_rs_std_m", "n_sets"):
+        first_bad(present[col] & ~(t[col] >= 0), col, lambda i, c=col: f"must not be negative, got {val(c)(i)}")
+    first_bad(~((t["state_saturation"] >= 0) & (t["state_saturation"] <= 1)), "state_saturation",
+              lambda i: f"degree of saturation must be in [0, 1], got {val('state_saturation')(i)}")
+    for col in ("specific_gravity", "dry_density_ref_g_cm3"):
+        first_bad(~(t[col] > 0), col, lambda i, c=col: f"must be > 0, got {val(c)(i)}")
+    both = present["e_min"] & present["e_max"]
+    first_bad(both & ~(t["e_min"] < t["e_max"]), "e_max", lambda i: "e_max must exceed e_min")
+    first_bad(~t["status"].isin(STATUS_VALUES), "status",
+              lambda i: f"must be one of {sorted(STATUS_VALUES)}, got {t['status'].iloc[i]!r}")
+    first_bad(~t["class_assignment"].isin(CLASS_ASSIGNMENT_VALUES), "class_assignment",
+              lambda i: f"must be one of {sorted(CLASS_ASSIGNMENT_VALUES)}, got {t['class_assignment'].iloc[i]!r}")
+    first_bad((t["status"] == "inferred") & (t["inference_rule"] == ""), "inference_rule",
+              lambda i: "an inferred row must name its rule")
+
+    # Per-class consistency: constants identical, saturations distinct.
+    for col in ("specific_gravity", "e_min", "e_max", "dry_density_ref_g_cm3"):
+        ref = t.groupby("uscs", sort=False)[col].transform("first")
+        differs = ~((t[col] == ref) | (t[col].isna() & ref.isna()))
+        first_bad(differs, col, lambda i, c=col: f"differs from the first row of class {t['uscs'].iloc[i]} "
+                  "(class constants must be the same in every row)")
+    dup = t.duplicated(subset=["uscs", "state_saturation"], keep="first")
+    first_bad(dup, "state_saturation",
+              lambda i: f"a second row of class {t['uscs'].iloc[i]} at the same saturation {t['state_saturation'].iloc[i]}")
+    missing = [c for c in USCS_CLASSES if c not in set(t["uscs"])]
+    if missing:
+        raise DatabaseError(f"soil database '{path}': column 'uscs': no rows for class(es) {' '.join(missing)}")
