@@ -24,7 +24,7 @@ Interpolation rule (within one class, between the rows that bracket S)
 - at a row's own S the row's values are returned exactly; a value that is blank in either
   bracketing row is NaN in between;
 - outside a class's S range the end row is used (clamped) and ``extrapolated`` is True, as it is
-  for S > 1 (oversaturated input);
+  for S > 1 (oversaturated input); S within 1e-9 of the range (``S_TOLERANCE``) is not flagged;
 - non-soil and unknown class codes give NaN and ``extrapolated`` False.
 
 References
@@ -96,6 +96,9 @@ _CONSTANT_COLUMNS: dict[str, str] = {
     "dry_density_ref_g_cm3": "dry_density_ref_g_cm3",
 }
 _KEY_STEP = 4.0  # class separation in the flat search key (S is clamped to [0, 1])
+#: S within this of a class's end row is not flagged as extrapolated (the CSV stores S to 10
+#: significant digits, so an S computed from a row's own moisture may differ in the 10th digit).
+S_TOLERANCE = 1e-9
 
 
 def _error(path, row, column, problem) -> DatabaseError:
@@ -292,7 +295,8 @@ class SoilDatabase:
                 mid = linear(pk) / Z_REF_M ** n_i
             out[key] = np.where(at_j, k[j], np.where(at_j1, k[j1], mid))
         result = {key: np.where(valid, out[key], np.nan) for key in LOOKUP_KEYS}
-        result["extrapolated"] = valid & ((s < smin) | (s > smax) | (s > 1.0))
+        result["extrapolated"] = valid & ((s < smin - S_TOLERANCE) | (s > smax + S_TOLERANCE)
+                                          | (s > 1.0 + S_TOLERANCE))
         return result
 
     def rows(self, uscs: str) -> pd.DataFrame:
