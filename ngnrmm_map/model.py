@@ -144,7 +144,7 @@ def soil_from_database(db, class_index, moisture_pct, dry_density_g_cm3, tempera
     del name_of
     frozen = soil & is_frozen(temp, options.frozen_below_c)
     known = soil | firm_nonsoil | impassable
-    finite_state = np.isfinite(w) & np.isfinite(rho) & np.isfinite(temp) & np.isfinite(depth)
+    finite_state = np.isfinite(w) & np.isfinite(rho) & np.isfinite(temp) & ~np.isnan(depth)
     valid = known & np.where(soil, finite_state, True)
     return SoilCells(
         k1=k1, n1=p["n"], k2=k2, n2=n2, layer_depth=depth_eff, c=c, phi=phi, K=K,

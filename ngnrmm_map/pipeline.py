@@ -155,8 +155,10 @@ def _blocksize(chunks):
     return 256
 
 
-def _to_cog(tmp_tif: Path, dst: Path, spec: OutputSpec):
-    rio_copy(str(tmp_tif), str(dst), driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=512,
+def _to_cog(tmp_tif: Path, dst: Path, spec: OutputSpec, grid: Grid):
+    # 256-px tiles for small theatres so that they still get an overview level
+    block = 256 if max(grid.shape) <= 4096 else 512
+    rio_copy(str(tmp_tif), str(dst), driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=block,
              OVERVIEWS="AUTO", RESAMPLING=spec.resampling, OVERVIEW_RESAMPLING=spec.resampling,
              BIGTIFF="IF_SAFER", NUM_THREADS="ALL_CPUS")
 
@@ -295,7 +297,7 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
 
         t2 = time.perf_counter()
         for spec in specs:
-            _to_cog(tmp_dir / ("stage-" + spec.name), tmp_dir / spec.name, spec)
+            _to_cog(tmp_dir / ("stage-" + spec.name), tmp_dir / spec.name, spec, grid)
             (tmp_dir / ("stage-" + spec.name)).unlink()
         timings["cog_s"] = time.perf_counter() - t2
 

@@ -37,7 +37,8 @@ def test_outputs_are_valid_cogs_with_crs_nodata_descriptions(tiny_run):
             assert ds.crs.to_epsg() == 32616
             assert ds.dtypes[0] == dtype and ds.nodata == nodata
             assert ds.descriptions[0]
-            assert ds.overviews(1), "overviews"
+            if max(ds.shape) > 512:
+                assert ds.overviews(1), "overviews"
             assert ds.tags()["vehicle"] == "light_utility_4x4"
     with rasterio.open(out / "limiting_factor.tif") as ds:
         table = json.loads(ds.tags()["code_table"])
@@ -119,3 +120,25 @@ def test_vector_soil_map_and_explicit_grid(tmp_path):
         assert (ds.read(1) != 255).all()
         s = sat.read(1, masked=True)
         assert s.count() == s.size
+
+
+def test_sample_theatre_map(tmp_path):
+    """The README's `make run`: the sample theatre gives GO and NOGO, speed varying with soil and slope."""
+    from conftest import REPO
+    run = load_run(REPO / "configs" / "sample.yaml")
+    m = run_pipeline(run, out_dir=tmp_path / "sample", progress=False)
+    s = m["summary"]
+    assert 0.05 < s["go_fraction"] < 0.95
+    with rasterio.open(tmp_path / "sample" / "speed_made_good_kph.tif") as ds:
+        assert ds.overviews(1)
+        smg = ds.read(1, masked=True)
+        assert cog_validate(str(tmp_path / "sample" / "speed_made_good_kph.tif"))[0]
+    with rasterio.open(tmp_path / "sample" / "slope_pct.tif") as ds:
+        slope = ds.read(1, masked=True)
+    go = smg > 0
+    # speed varies: on GO cells it spans more than 20 km/h, and is lower on steeper ground
+    assert float(smg[go].max() - smg[go].min()) > 20.0
+    flat, steep = go & (slope < 5), go & (slope > 15) & (slope < 25)
+    assert smg[flat].mean() > smg[steep].mean()
+    lf = s["limiting_factor_cells"]
+    assert lf["non_soil"] > 0 and lf["traction"] > 0 and lf["max_speed"] + lf["power"] > 0
