@@ -9,7 +9,7 @@ Units inside: m, N, Pa, rad, m/s. Database values (kPa-based) are converted here
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np

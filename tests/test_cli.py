@@ -3,14 +3,13 @@
 import hashlib
 
 import numpy as np
-import pytest
 import rasterio
 import yaml
 from click.testing import CliRunner
 
 from ngnrmm_map.cli.main import cli
 
-from conftest import REPO, make_theatre, write_raster
+from conftest import REPO, write_raster
 
 
 def _run(*args):

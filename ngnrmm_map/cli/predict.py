@@ -1,0 +1,30 @@
+"""``ngnrmm-map predict``."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import NgnrmmError
+from .common import fail as _fail
+
+
+@click.command()
+@click.argument("conditions", type=click.Path(dir_okay=False))
+@click.option("--out", "out_csv", required=True, type=click.Path(dir_okay=False), help="predictions CSV")
+@click.option("--database", type=click.Path(dir_okay=False), help="soil database CSV (default: configs/st_database.csv)")
+@click.option("--vehicles-dir", type=click.Path(file_okay=False), help="folder of vehicle YAMLs (default: configs/vehicles)")
+@click.option("--model-config", type=click.Path(dir_okay=False), help="model options YAML")
+@click.option("--overwrite", is_flag=True, help="replace an existing output file")
+def predict(conditions, out_csv, database, vehicles_dir, model_config, overwrite):
+    """Evaluate the model on the rows of CONDITIONS.csv and write PRED.csv."""
+    try:
+        from ..table import predict_file
+
+        n = predict_file(conditions, out_csv, database=database, vehicles_dir=vehicles_dir,
+                         model_config=model_config, overwrite=overwrite)
+    except NgnrmmError as exc:
+        _fail(exc)
+    click.echo(f"{n} rows -> {out_csv}")
+
+
+command = predict

@@ -1,0 +1,41 @@
+"""``ngnrmm-map run``."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import NgnrmmError
+from .common import fail as _fail
+
+
+@click.command()
+@click.argument("config", type=click.Path(dir_okay=False))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), help="output folder (overrides outputs.dir)")
+@click.option("--chunks", type=click.IntRange(16, 8192), help="chunk side in cells (default: config, 512)")
+@click.option("--overwrite", is_flag=True, help="replace existing outputs in the output folder")
+@click.option("--intermediates/--no-intermediates", default=None,
+              help="also write sinkage, motion resistance, max slopes, slip, slope, saturation")
+@click.option("--model-config", type=click.Path(dir_okay=False), help="model options YAML (e.g. from validate)")
+@click.option("--quiet", is_flag=True, help="no progress bar")
+def run(config, out_dir, chunks, overwrite, intermediates, model_config, quiet):
+    """Map the theatre described by CONFIG (YAML) and write COG GeoTIFFs."""
+    try:
+        from ..config import load_run
+        from ..pipeline import run_pipeline
+
+        r = load_run(config, model_override=model_config)
+        m = run_pipeline(r, out_dir=out_dir, chunks=chunks, overwrite=overwrite, progress=not quiet,
+                         intermediates=intermediates)
+    except NgnrmmError as exc:
+        _fail(exc)
+    s = m["summary"]
+    smg = s["speed_made_good_kph"]
+    gf = s["go_fraction"]
+    click.echo(f"{m['run']['name']}: {s['valid_cells']} cells, GO {100 * gf:.1f}%" if gf is not None
+               else f"{m['run']['name']}: no valid cells")
+    if smg["min_go"] is not None:
+        click.echo(f"speed made good (GO cells): {smg['min_go']:.1f}-{smg['max']:.1f} km/h, mean {smg['mean_go']:.1f}")
+    click.echo(f"outputs in {out_dir or r.resolve(r.config.outputs.dir)} ({m['timings_s']['total_s']:.1f} s)")
+
+
+command = run
