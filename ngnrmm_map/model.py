@@ -21,6 +21,7 @@ from .physics.mobility import (
     traction_coef, traction_limited_slope_pct,
 )
 from .physics.pressure_sinkage import bekker_k, two_layer_pressure
+from .physics.extensions import empirical_corrections, post_resistance, pre_modifiers
 from .physics.shear import mix_shear_by_tread
 from .physics.wheel import compaction_resistance_coef, contact_length, solve_sinkage
 from .soil.state import degree_of_saturation, is_frozen
@@ -192,7 +193,7 @@ OUTPUT_FIELDS = (
 )
 
 
-def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None) -> dict:
+def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(), covariates=None) -> dict:
     """Evaluate the reduced-order model per cell.
 
     Parameters
@@ -202,6 +203,10 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None) -> dict:
     grade : tan(theta) of the steepest slope of the cell [-] (slope % / 100)
     slip : slip at which ``traction_coef``, ``dp_coef`` and ``drawbar_pull_N`` are reported
         (default: the gear's design slip)
+    extensions : model terms (``physics.extensions``), e.g. from a model config fitted by
+        ``validate``; slip-driven terms use ``slip`` (the design slip in a map)
+    covariates : arrays of covariates the extensions need (pass_number, saturation, ...);
+        slip and slope_pct are supplied here
 
     Returns
     -------
@@ -216,9 +221,16 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None) -> dict:
     applicable, 255 nodata).
     """
     G = np.abs(np.asarray(grade, dtype=float))
+    covariates = dict(covariates or {})
+    if extensions:
+        soil = _apply_soil_extensions(soil, gear, G, slip, extensions, covariates)
     theta = np.arctan(G)
     cos_t = np.cos(theta)
-    W_w = gear.wheel_load * cos_t                     # normal load per wheel [N]
+    # Sinkage and the shear/resistance coefficients use the static wheel load W/(2N). On a slope
+    # the normal load falls by cos(theta), but load transfers to the rear axle; with forces
+    # proportional to normal load the transfer cancels for the vehicle (seed, after Priddy 2013),
+    # and the static load keeps sinkage, and so GO, monotone in grade. Power uses W cos(theta).
+    W_w = gear.wheel_load * np.ones_like(cos_t)       # load per wheel [N]
     firm = np.asarray(soil.firm, bool)
 
     z_soft, buried = solve_sinkage(W_w, gear.width, gear.radius, gear.deflection,
@@ -229,6 +241,8 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None) -> dict:
     L = contact_length(z, gear.radius, gear.deflection)
     mu_wheel = compaction_resistance_coef(z, W_w, gear.width, soil.k1, soil.n1, soil.k2, soil.n2, soil.layer_depth)
     mu_soil = np.where(firm, 0.0, mu_wheel / gear.n_axles)
+    if extensions:
+        mu_soil = mu_soil + np.where(firm, 0.0, post_resistance(extensions, z / gear.radius) / gear.n_axles)
     p_z = two_layer_pressure(z, soil.k1, soil.n1, soil.k2, soil.n2, soil.layer_depth)
     pz_extrap = np.isfinite(soil.pmax) & (p_z > soil.pmax) & ~firm
 
@@ -264,7 +278,7 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None) -> dict:
         nan = np.full(np.shape(z), np.nan)
         out.update(max_slope_power_pct=nan, speed_up_mps=nan, speed_down_mps=nan, speed_kph=nan,
                    go=nan, limiting_factor=np.where(valid, 0, codes.UINT8_NODATA).astype(np.uint8))
-        return _mask_invalid(out, valid)
+        return _mask_invalid(_empirical(out, extensions, covariates, z, gear), valid)
 
     weight = gear.wheel_load * 2.0 * gear.n_axles
     out["max_slope_power_pct"] = power_limited_slope_pct(
@@ -295,7 +309,31 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None) -> dict:
     out.update(speed_up_mps=np.where(go, v_up, 0.0), speed_down_mps=np.where(go, v_dn, 0.0),
                speed_kph=smg / KPH, go=go.astype(float),
                limiting_factor=np.where(valid, limiting, codes.UINT8_NODATA).astype(np.uint8))
-    return _mask_invalid(out, valid)
+    return _mask_invalid(_empirical(out, extensions, covariates, z, gear), valid)
+
+
+def _apply_soil_extensions(soil, gear, G, slip, extensions, covariates):
+    """Soil after the 'pre' extension terms (stiffness, exponent, strength multipliers)."""
+    import dataclasses
+
+    covariates.setdefault("slip", gear.design_slip if slip is None else slip)
+    covariates.setdefault("slope_pct", 100.0 * G)
+    if soil.saturation is not None:
+        covariates.setdefault("saturation", soil.saturation)
+    m = pre_modifiers(extensions, covariates)
+    tanphi = np.tan(soil.phi) * m.tanphi_mult
+    return dataclasses.replace(soil, k1=soil.k1 * m.k_mult, k2=soil.k2 * m.k_mult, n1=soil.n1 + m.n_add,
+                               n2=soil.n2 + m.n_add, c=soil.c * m.c_mult, phi=np.arctan(tanphi))
+
+
+def _empirical(out, extensions, covariates, z, gear):
+    if not any(e["name"] == "empirical" for e in extensions or ()):
+        return out
+    covariates.setdefault("sinkage_ratio", z / gear.radius)
+    for q, corr in empirical_corrections(extensions, covariates).items():
+        if q in out:
+            out[q] = out[q] + corr
+    return out
 
 
 def _mask_invalid(out: dict, valid) -> dict:

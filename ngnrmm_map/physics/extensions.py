@@ -1,0 +1,162 @@
+"""Named, parameterised model terms: the catalogue of mechanisms that ``validate`` can find.
+
+Each mechanism changes the baseline Simple Terramechanics model in one physical way, is driven by
+one covariate, and names the quantities it changes. ``evaluate_cells`` applies a list of
+extension specs (``{"name": ..., "parameters": {...}}``) identically in table mode and in the
+raster pipeline, so an extension found by ``validate`` is used by ``run`` unchanged.
+
+Terms act on the soil before the wheel is solved (stiffness multiplier on k, additive change of
+the exponent n, multipliers on cohesion and tan(phi)) or on the resistance after it (an added
+motion-resistance coefficient). ``empirical`` is not a mechanism: it is a fitted correction of one
+output quantity against one covariate, labelled as such.
+
+References
+----------
+[1] Ding, L., Gao, H., Deng, Z. et al. (2011). Experimental study and analysis on driving wheels'
+    performance for planetary exploration rovers moving in deformable soil. J. Terramechanics
+    48(1), 27-45 (slip-dependent sinkage exponent N = n0 + n1 s); Lyasko, M. (2010). Slip
+    sinkage effect in soil-vehicle mechanics. J. Terramechanics 47(1), 21-31.
+[2] Wong, J.Y. (2008). Theory of Ground Vehicles, 4th ed., sec. 2.2 (repetitive loading: the
+    soil stiffens under repeated passes, k_u = k0 + Au z_u).
+[3] Wong (2008) sec. 2.1-2.3 and the seed (strength varies with moisture; saturation is the
+    transition point of soil strength).
+[4] McCullough et al. (seed): "all predictions degrade after 20 %" slope.
+[5] Bekker, M.G. (1969). Introduction to Terrain-Vehicle Systems (bulldozing resistance grows
+    with the square of sinkage).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    name: str
+    covariate: str                      # the column (or derived covariate) that drives it
+    quantities: tuple[str, ...]         # measured quantities it changes
+    parameters: tuple[str, ...]
+    bounds: tuple[tuple[float, float], ...]
+    initial: tuple[float, ...]
+    reference: str
+    doc: str
+    stage: str = "pre"                  # "pre": soil before the wheel solve; "post": added resistance
+    fixed: dict = field(default_factory=dict)
+
+
+WHEEL_QUANTITIES = ("sinkage_m", "motion_resistance_coef", "drawbar_pull_N", "dp_coef", "torque_Nm",
+                    "max_slope_pct", "go", "speed_kph")
+TRACTION_QUANTITIES = ("drawbar_pull_N", "dp_coef", "torque_Nm", "max_slope_pct", "go", "speed_kph")
+RESISTANCE_QUANTITIES = ("motion_resistance_coef", "drawbar_pull_N", "dp_coef", "torque_Nm", "max_slope_pct",
+                         "go", "speed_kph")
+
+CATALOGUE: dict[str, Mechanism] = {m.name: m for m in (
+    Mechanism("slip_sinkage", "slip", WHEEL_QUANTITIES, ("n1_drive", "n1_brake"), ((-0.5, 3.0), (-0.5, 3.0)),
+              (0.1, 0.1), "Ding et al. 2011; Lyasko 2010",
+              "sinkage exponent grows with slip: n_eff = n + n1_drive max(i,0) + n1_brake max(-i,0)"),
+    Mechanism("multi_pass", "pass_number", WHEEL_QUANTITIES, ("a",), ((-0.9, 3.0),), (0.2,),
+              "Wong 2008 (repetitive loading)",
+              "soil stiffness changes with pass number p: k_eff = k p^a (a > 0 stiffening)"),
+    Mechanism("moisture_weakening", "saturation", WHEEL_QUANTITIES, ("loss", "threshold"),
+              ((0.0, 0.99), (0.3, 0.98)), (0.5, 0.7), "Wong 2008; seed (saturation as the strength transition)",
+              "above the threshold saturation S_t, k, c and tan(phi) fall linearly to (1 - loss) at S = 1"),
+    Mechanism("slope_degradation", "slope_pct", TRACTION_QUANTITIES, ("loss",), ((-1.0, 0.99),), (0.3,),
+              "McCullough et al. (seed): predictions degrade above ~20 % slope",
+              "tan(phi) and c fall by loss * (G - 0.2)/0.8 above 20 % grade G (floor at zero)"),
+    Mechanism("bulldozing", "sinkage_ratio", RESISTANCE_QUANTITIES, ("a",), ((0.0, 20.0),), (0.5,),
+              "Bekker 1969 (bulldozing resistance ~ z^2)",
+              "added motion resistance a (z/R)^2 at the wheel's sinkage ratio z/R", stage="post"),
+)}
+
+
+def mechanism(name: str) -> Mechanism:
+    try:
+        return CATALOGUE[name]
+    except KeyError:
+        raise KeyError(f"unknown extension '{name}' (known: {', '.join(CATALOGUE)}, empirical)") from None
+
+
+@dataclass
+class SoilModifiers:
+    k_mult: np.ndarray | float = 1.0
+    n_add: np.ndarray | float = 0.0
+    c_mult: np.ndarray | float = 1.0
+    tanphi_mult: np.ndarray | float = 1.0
+
+
+def _covariate(name, covariates, required_by):
+    if name not in covariates or covariates[name] is None:
+        raise KeyError(f"extension '{required_by}' needs the covariate '{name}', which is not available here")
+    return np.asarray(covariates[name], dtype=float)
+
+
+def pre_modifiers(extensions, covariates: dict) -> SoilModifiers:
+    """Soil modifiers of the 'pre' extensions, from covariates (slip, pass_number, saturation, slope_pct)."""
+    m = SoilModifiers()
+    for ext in extensions or ():
+        name, p = ext["name"], ext.get("parameters", {})
+        if name == "slip_sinkage":
+            i = _covariate("slip", covariates, name)
+            m.n_add = m.n_add + p.get("n1_drive", 0.0) * np.maximum(i, 0.0) + p.get("n1_brake", 0.0) * np.maximum(-i, 0.0)
+        elif name == "multi_pass":
+            pn = np.maximum(np.nan_to_num(_covariate("pass_number", covariates, name), nan=1.0), 1.0)
+            m.k_mult = m.k_mult * pn ** p.get("a", 0.0)
+        elif name == "moisture_weakening":
+            s = _covariate("saturation", covariates, name)
+            st = p.get("threshold", 0.7)
+            frac = np.clip((np.nan_to_num(s, nan=0.0) - st) / max(1.0 - st, 1e-6), 0.0, 1.0)
+            f = np.maximum(1.0 - p.get("loss", 0.0) * frac, 0.01)
+            m.k_mult, m.c_mult, m.tanphi_mult = m.k_mult * f, m.c_mult * f, m.tanphi_mult * f
+        elif name == "slope_degradation":
+            g = np.abs(_covariate("slope_pct", covariates, name)) / 100.0
+            f = np.maximum(1.0 - p.get("loss", 0.0) * np.clip((g - 0.2) / 0.8, 0.0, None), 0.0)
+            m.c_mult, m.tanphi_mult = m.c_mult * f, m.tanphi_mult * f
+        elif name in ("bulldozing", "empirical"):
+            continue
+        else:
+            mechanism(name)  # raises with the list of known names
+    return m
+
+
+def post_resistance(extensions, sinkage_ratio) -> np.ndarray | float:
+    """Added motion-resistance coefficient of the 'post' extensions [-]."""
+    extra = 0.0
+    for ext in extensions or ():
+        if ext["name"] == "bulldozing":
+            r = np.nan_to_num(np.asarray(sinkage_ratio, dtype=float), nan=0.0)
+            extra = extra + ext.get("parameters", {}).get("a", 0.0) * r * r
+    return extra
+
+
+def empirical_corrections(extensions, covariates: dict) -> dict[str, np.ndarray]:
+    """Additive corrections per output quantity from 'empirical' extensions (labelled empirical).
+
+    An empirical spec: ``{"name": "empirical", "quantity": q, "covariate": x, "knots": [...],
+    "coefficients": [...], "x_mean": m, "x_scale": s}``: a piecewise-linear (hinge) function of
+    the standardised covariate fitted to the residuals; it extrapolates linearly.
+    """
+    out: dict[str, np.ndarray] = {}
+    for ext in extensions or ():
+        if ext["name"] != "empirical":
+            continue
+        x = _covariate(ext["covariate"], covariates, "empirical")
+        out[ext["quantity"]] = out.get(ext["quantity"], 0.0) + hinge_eval(
+            x, ext["x_mean"], ext["x_scale"], ext["knots"], ext["coefficients"])
+    return out
+
+
+def hinge_basis(xs, knots):
+    """Columns [1, x, max(0, x - k1), ...] of a piecewise-linear basis in standardised x."""
+    cols = [np.ones_like(xs), xs] + [np.maximum(xs - k, 0.0) for k in knots]
+    return np.stack(cols, axis=-1)
+
+
+def hinge_eval(x, x_mean, x_scale, knots, coefficients):
+    xs = (np.asarray(x, dtype=float) - x_mean) / x_scale
+    return hinge_basis(xs, np.asarray(knots, dtype=float)) @ np.asarray(coefficients, dtype=float)
+
+
+Applier = Callable[..., SoilModifiers]
