@@ -92,6 +92,7 @@ class ModelOptions(_Strict):
     non_soil: dict[str, NonSoilBehaviour] = Field(
         default_factory=lambda: {"water": "nogo", "rock_paved": "firm", "urban": "firm"})
     extensions: list[dict[str, Any]] = Field(default_factory=list, description="named model terms (validate)")
+    pass_number: int = Field(1, ge=1, description="pass of the mapped vehicle in a column (1 = first vehicle)")
 
     @field_validator("non_soil")
     @classmethod

@@ -94,7 +94,9 @@ def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths):
     _check_range(depth, 0.0, None, "layer_depth", paths["layer_depth"], "m")
     soil = soil_from_database(db, cls, w, rho, temp, depth, gear.width, gear.lug_fraction, options)
     soil.valid = soil.valid & np.isfinite(grade)
-    out = evaluate_cells(soil, gear, grade)
+    covariates = {"moisture_pct": w, "dry_density_g_cm3": rho, "temperature_C": temp,
+                  "layer_depth_m": depth, "pass_number": np.full(cls.shape, float(options.pass_number))}
+    out = evaluate_cells(soil, gear, grade, extensions=options.extensions, covariates=covariates)
     stack = np.empty((len(BLOCK_FIELDS),) + cls.shape, dtype=np.float32)
     out["grade_pct"] = np.where(soil.valid, 100.0 * grade, np.nan)
     out["saturation"] = np.where(soil.valid, soil.saturation, np.nan)

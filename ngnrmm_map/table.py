@@ -13,6 +13,7 @@ wheel_width_m, load_N`` (per wheel), ``tire_deflection_m`` (default 0), ``n_axle
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,8 @@ WHEEL_COLUMNS = ("wheel_radius_m", "wheel_width_m", "load_N")
 PREDICTED_COLUMNS = ("sinkage_m", "motion_resistance_coef", "traction_coef", "dp_coef", "drawbar_pull_N",
                      "max_slope_traction_pct", "max_slope_power_pct", "operating_slip", "speed_kph", "go",
                      "limiting_factor")
+#: Also computed for validate: per-wheel torque (gross thrust x radius) and max slope (min of both).
+EXTRA_COLUMNS = ("torque_Nm", "max_slope_pct")
 DEFAULT_DATABASE = Path("configs/st_database.csv")
 DEFAULT_VEHICLES = Path("configs/vehicles")
 
@@ -47,6 +50,35 @@ def _has(df, cols):
 def predict_frame(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=DEFAULT_VEHICLES,
                   options: ModelOptions = ModelOptions(), source="table") -> pd.DataFrame:
     """Predict every row of ``df``; returns ``df`` with the predicted columns appended."""
+    prepared = prepare_rows(df, db=db, vehicles_dir=vehicles_dir, options=options, source=source)
+    results, lf = evaluate_prepared(prepared, options.extensions)
+    res = df.copy()
+    for c in PREDICTED_COLUMNS:
+        res[c] = lf if c == "limiting_factor" else results[c]
+    return res
+
+
+@dataclass
+class PreparedRows:
+    """Rows grouped by running gear, with soil, grade, slip and covariates ready for the model."""
+
+    n: int
+    groups: list  # (row mask, Gear, SoilCells, grade, slip, covariates)
+
+
+def numeric_covariates(df: pd.DataFrame) -> dict[str, np.ndarray]:
+    """Every numeric column of the table, as float arrays (candidate covariates and inputs)."""
+    out = {}
+    for c in df.columns:
+        v = pd.to_numeric(df[c], errors="coerce")
+        if v.notna().any():
+            out[c] = v.to_numpy(dtype=float)
+    return out
+
+
+def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=DEFAULT_VEHICLES,
+                 options: ModelOptions = ModelOptions(), source="table") -> PreparedRows:
+    """Validate a conditions table and build the per-group model inputs (no evaluation)."""
     n = len(df)
     explicit_soil = np.zeros(n, bool)
     if _has(df, SOIL_PARAM_COLUMNS):
@@ -82,26 +114,25 @@ def predict_frame(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir
                 raise InputError(f"column '{col}' out of physical range [{lo}, {hi}] at rows {_rows(bad)} "
                                  f"(e.g. {v[bad][0]})", path=source, layer=col)
 
-    results = {c: np.full(n, np.nan) for c in PREDICTED_COLUMNS if c != "limiting_factor"}
-    lf = np.full(n, "", dtype=object)
-
-    groups = []
+    gear_groups = []
     if has_vehicle.any():
         for name in sorted(set(df.loc[has_vehicle, "vehicle"].astype(str).str.strip())):
             rows = has_vehicle & (df["vehicle"].astype(str).str.strip() == name).to_numpy()
-            groups.append((rows, Gear.from_vehicle(_vehicle(name, vehicles_dir, source))))
+            gear_groups.append((rows, Gear.from_vehicle(_vehicle(name, vehicles_dir, source))))
     if (~has_vehicle).any():
         rows = ~has_vehicle
         sub = df[rows]
         grouser = _num(sub, "grouser_height_m", 0.0)
         lug = _num(sub, "lug_fraction", np.nan)
         lug = np.where(np.isfinite(lug), lug, np.where(grouser > 0, 1.0, 0.0))
-        groups.append((rows, Gear(
+        gear_groups.append((rows, Gear(
             radius=_num(sub, "wheel_radius_m"), width=_num(sub, "wheel_width_m"),
             deflection=_num(sub, "tire_deflection_m", 0.0), wheel_load=_num(sub, "load_N"),
             n_axles=_num(sub, "n_axles", 1.0), lug_fraction=lug, design_slip=_num(sub, "design_slip", 0.2))))
 
-    for rows, gear in groups:
+    covs = numeric_covariates(df)
+    prepared = []
+    for rows, gear in gear_groups:
         sub = df[rows]
         width = gear.width
         soil_e = soil_d = None
@@ -119,18 +150,35 @@ def predict_frame(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir
         grade = _num(sub, "slope_pct", 0.0) / 100.0
         slip = _num(sub, "slip", np.nan)
         slip = np.where(np.isfinite(slip), slip, gear.design_slip)
-        with np.errstate(all="ignore"):
-            out = evaluate_cells(soil, gear, grade, slip=slip)
-        for c in results:
-            results[c][rows] = np.broadcast_to(out[c], (int(rows.sum()),))
-        if gear.has_powertrain:
-            codes_ = np.broadcast_to(out["limiting_factor"], (int(rows.sum()),))
-            lf[rows] = [codes.LIMITING_FACTORS.get(int(k), "") for k in codes_]
+        cov = {k: v[rows] for k, v in covs.items()}
+        cov["slip"] = slip
+        cov["slope_pct"] = 100.0 * np.abs(grade)
+        if soil.saturation is not None:
+            sat = np.broadcast_to(soil.saturation, (int(rows.sum()),))
+            cov["saturation"] = np.where(ex, np.nan, sat) if ex.any() else sat
+        if "pass_number" not in cov:
+            cov["pass_number"] = np.full(int(rows.sum()), float(options.pass_number))
+        prepared.append((rows, gear, soil, grade, slip, cov))
+    return PreparedRows(n, prepared)
 
-    res = df.copy()
-    for c in PREDICTED_COLUMNS:
-        res[c] = lf if c == "limiting_factor" else results[c]
-    return res
+
+def evaluate_prepared(prepared: PreparedRows, extensions=()) -> tuple[dict, np.ndarray]:
+    """Evaluate the model on prepared rows; returns (predicted columns, limiting-factor names)."""
+    n = prepared.n
+    results = {c: np.full(n, np.nan) for c in PREDICTED_COLUMNS + EXTRA_COLUMNS if c != "limiting_factor"}
+    lf = np.full(n, "", dtype=object)
+    for rows, gear, soil, grade, slip, cov in prepared.groups:
+        m = int(rows.sum())
+        with np.errstate(all="ignore"):
+            out = evaluate_cells(soil, gear, grade, slip=slip, extensions=extensions, covariates=dict(cov))
+        out["torque_Nm"] = out["traction_coef"] * gear.wheel_load * gear.radius
+        out["max_slope_pct"] = np.fmin(out["max_slope_traction_pct"], out["max_slope_power_pct"])
+        for c in results:
+            results[c][rows] = np.broadcast_to(out[c], (m,))
+        if gear.has_powertrain:
+            codes_ = np.broadcast_to(out["limiting_factor"], (m,))
+            lf[rows] = [codes.LIMITING_FACTORS.get(int(k), "") for k in codes_]
+    return results, lf
 
 
 def _merge(ex, a, b):
