@@ -58,6 +58,7 @@ LIMITING_FACTORS: dict[int, str] = {
     5: "min_speed",        # NOGO; speed below the vehicle's minimum useful speed
     6: "non_soil",         # NOGO; impassable surface class (e.g. water)
     7: "braking",          # NOGO; downhill, braking traction cannot hold the vehicle
+    8: "soil_strength",    # NOGO; cone-index model: rating cone index below the vehicle cone index VCI1
 }
 LIMITING_CODE: dict[str, int] = {v: k for k, v in LIMITING_FACTORS.items()}
 UINT8_NODATA = 255

@@ -280,14 +280,31 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(),
                    go=nan, limiting_factor=np.where(valid, 0, codes.UINT8_NODATA).astype(np.uint8))
         return _mask_invalid(_empirical(out, extensions, covariates, z, gear), valid)
 
+    slip_dn = solve_operating_slip(mu_dn, gear.design_slip, L, gear.width, W_w, soil.c, soil.phi,
+                                   soil.K, firm, gear.firm_mu, gear.firm_slip_ref)
+    sinks = buried | (z >= gear.clearance)
+    out.update(vehicle_speed_and_go(gear, cos_t, mu_soil, mu_up, mu_dn, mu_t_design, slip_up, slip_dn,
+                                    sinks, soil.impassable, valid))
+    return _mask_invalid(_empirical(out, extensions, covariates, z, gear), valid)
+
+
+def vehicle_speed_and_go(gear: Gear, cos_t, mu_soil, mu_up, mu_dn, mu_t_design, slip_up, slip_dn, sinks,
+                         impassable, valid, soil_limited=None) -> dict:
+    """Speeds, power-limited slope, GO and limiting factor from the soil's coefficients.
+
+    The rules shared by every soil model (Simple Terramechanics and the legacy cone-index
+    model), so that two maps differ only in how the soil gives traction and resistance.
+    ``mu_soil`` is the vehicle's soil motion-resistance coefficient (NaN where impassable),
+    ``mu_up``/``mu_dn`` the required coefficients up- and downhill, ``mu_t_design`` the traction
+    coefficient at the design slip, ``slip_up``/``slip_dn`` the operating slips; ``sinks``,
+    ``impassable`` and the optional ``soil_limited`` (RCI below VCI1) are NOGO masks.
+    """
     weight = gear.wheel_load * 2.0 * gear.n_axles
-    out["max_slope_power_pct"] = power_limited_slope_pct(
-        gear.power_W, gear.efficiency, weight, max(gear.min_speed, 0.5 * KPH), mu_soil, gear.mu_vehicle)
+    out = {"max_slope_power_pct": power_limited_slope_pct(
+        gear.power_W, gear.efficiency, weight, max(gear.min_speed, 0.5 * KPH), mu_soil, gear.mu_vehicle)}
 
     v_wheel_up = power_limited_speed(gear.power_W, gear.efficiency, weight * cos_t, mu_up, gear.max_speed)
     v_up = v_wheel_up * (1.0 - slip_up)
-    slip_dn = solve_operating_slip(mu_dn, gear.design_slip, L, gear.width, W_w, soil.c, soil.phi,
-                                   soil.K, firm, gear.firm_mu, gear.firm_slip_ref)
     v_wheel_dn = power_limited_speed(gear.power_W, gear.efficiency, weight * cos_t, mu_dn, gear.max_speed)
     v_dn = np.where(mu_dn > 0, v_wheel_dn * (1.0 - slip_dn), gear.max_speed)
 
@@ -295,21 +312,24 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(),
     lf = codes.LIMITING_CODE
     no_traction = mu_up > mu_t_design
     no_braking = (-mu_dn) > mu_t_design
-    sinks = buried | (z >= gear.clearance)
     too_slow = v_up < gear.min_speed
     limiting = np.where(v_wheel_up >= gear.max_speed, lf["max_speed"], lf["power"])
     limiting = np.where(too_slow, lf["min_speed"], limiting)
     limiting = np.where(no_braking, lf["braking"], limiting)
     limiting = np.where(no_traction, lf["traction"], limiting)
     limiting = np.where(sinks, lf["sinkage"], limiting)
-    limiting = np.where(soil.impassable, lf["non_soil"], limiting)
-    go = ~(soil.impassable | sinks | no_traction | no_braking | too_slow)
+    nogo = impassable | sinks | no_traction | no_braking | too_slow
+    if soil_limited is not None:
+        limiting = np.where(soil_limited, lf["soil_strength"], limiting)
+        nogo = nogo | soil_limited
+    limiting = np.where(impassable, lf["non_soil"], limiting)
+    go = ~nogo
 
     smg = np.where(go, speed_made_good(v_up, v_dn), 0.0)
     out.update(speed_up_mps=np.where(go, v_up, 0.0), speed_down_mps=np.where(go, v_dn, 0.0),
                speed_kph=smg / KPH, go=go.astype(float),
                limiting_factor=np.where(valid, limiting, codes.UINT8_NODATA).astype(np.uint8))
-    return _mask_invalid(_empirical(out, extensions, covariates, z, gear), valid)
+    return out
 
 
 def _apply_soil_extensions(soil, gear, G, slip, extensions, covariates):

@@ -9,7 +9,7 @@ import rasterio
 
 from .codes import LIMITING_FACTORS
 
-_LF_COLOURS = {1: "#2c7bb6", 2: "#abd9e9", 3: "#d7191c", 4: "#8c510a", 5: "#fdae61", 6: "#8c8c8c", 7: "#762a83"}
+_LF_COLOURS = {1: "#2c7bb6", 2: "#abd9e9", 3: "#d7191c", 4: "#8c510a", 5: "#fdae61", 6: "#8c8c8c", 7: "#762a83", 8: "#f781bf"}
 
 
 def _read_small(path: Path, max_side=800):
