@@ -21,7 +21,7 @@ from .physics.mobility import (
     traction_coef, traction_limited_slope_pct,
 )
 from .physics.pressure_sinkage import bekker_k, two_layer_pressure
-from .physics.extensions import empirical_corrections, post_resistance, pre_modifiers
+from .physics.extensions import apply_empirical, empirical_corrections, post_resistance, pre_modifiers
 from .physics.shear import mix_shear_by_tread
 from .physics.wheel import compaction_resistance_coef, contact_length, solve_sinkage
 from .soil.state import degree_of_saturation, is_frozen
@@ -350,9 +350,9 @@ def _empirical(out, extensions, covariates, z, gear):
     if not any(e["name"] == "empirical" for e in extensions or ()):
         return out
     covariates.setdefault("sinkage_ratio", z / gear.radius)
-    for q, corr in empirical_corrections(extensions, covariates).items():
+    for q, (_, corr, eps) in empirical_corrections(extensions, covariates).items():
         if q in out:
-            out[q] = out[q] + corr
+            out[q] = apply_empirical(out[q], corr, eps)
     return out
 
 

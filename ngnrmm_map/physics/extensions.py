@@ -135,17 +135,26 @@ def empirical_corrections(extensions, covariates: dict) -> dict[str, np.ndarray]
     """Additive corrections per output quantity from 'empirical' extensions (labelled empirical).
 
     An empirical spec: ``{"name": "empirical", "quantity": q, "covariate": x, "knots": [...],
-    "coefficients": [...], "x_mean": m, "x_scale": s}``: a piecewise-linear (hinge) function of
-    the standardised covariate fitted to the residuals; it extrapolates linearly.
+    "coefficients": [...], "x_mean": m, "x_scale": s, "relative_eps": e or None}``: a
+    piecewise-linear (hinge) function of the standardised covariate fitted to the residuals
+    (relative residuals (m - p)/(|p| + e) when ``relative_eps`` is given); it extrapolates
+    linearly. Returns {quantity: (unused, correction, relative_eps)} for ``apply_empirical``.
     """
-    out: dict[str, np.ndarray] = {}
+    out: dict = {}
     for ext in extensions or ():
         if ext["name"] != "empirical":
             continue
         x = _covariate(ext["covariate"], covariates, "empirical")
-        out[ext["quantity"]] = out.get(ext["quantity"], 0.0) + hinge_eval(
-            x, ext["x_mean"], ext["x_scale"], ext["knots"], ext["coefficients"])
+        out[ext["quantity"]] = (out.get(ext["quantity"], 0.0), hinge_eval(
+            x, ext["x_mean"], ext["x_scale"], ext["knots"], ext["coefficients"]), ext.get("relative_eps"))
     return out
+
+
+def apply_empirical(value, correction, relative_eps=None):
+    """Corrected value: additive, or relative to (|value| + eps) when ``relative_eps`` is set."""
+    if relative_eps is None:
+        return value + correction
+    return value + correction * (np.abs(value) + relative_eps)
 
 
 def hinge_basis(xs, knots):

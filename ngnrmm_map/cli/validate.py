@@ -1,0 +1,41 @@
+"""``ngnrmm-map validate``."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import NgnrmmError
+from .common import fail
+
+
+@click.command()
+@click.argument("measured", type=click.Path(dir_okay=False))
+@click.option("--json", "json_out", required=True, type=click.Path(dir_okay=False), help="result JSON")
+@click.option("--report", "report_dir", required=True, type=click.Path(file_okay=False), help="report folder")
+@click.option("--folds", default=5, show_default=True, type=click.IntRange(2, 50), help="cross-validation folds")
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--permutations", default=199, show_default=True, type=click.IntRange(19, 10000))
+@click.option("--bootstrap", default=50, show_default=True, type=click.IntRange(0, 2000), help="bootstrap refits for CIs")
+@click.option("--database", type=click.Path(dir_okay=False), help="soil database CSV")
+@click.option("--vehicles-dir", type=click.Path(file_okay=False))
+@click.option("--model-config", type=click.Path(dir_okay=False), help="start from this model config")
+@click.option("--overwrite", is_flag=True)
+def validate(measured, json_out, report_dir, folds, seed, permutations, bootstrap, database, vehicles_dir,
+             model_config, overwrite):
+    """Show what the model gets wrong on MEASURED.csv, name the cause, extend the model, measure the gain."""
+    try:
+        from ..validate import validate_file
+
+        r = validate_file(measured, json_out, report_dir, n_folds=folds, seed=seed, database=database,
+                          vehicles_dir=vehicles_dir, model_config=model_config, n_perm=permutations,
+                          n_boot=bootstrap, overwrite=overwrite)
+    except NgnrmmError as exc:
+        fail(exc)
+    f = r["finding"]
+    click.echo(f"finding: {f['cause']} ({f['covariate']}): {f['summary']}")
+    for q, g in (r.get("gain") or {}).items():
+        click.echo(f"  {q}: held-out RMSE {g['rmse_before']:.4g} -> {g['rmse_after']:.4g} ({100 * g['relative_gain']:.1f}%)")
+    click.echo(f"report: {report_dir}/report.md; model config: {r.get('model_config')}")
+
+
+command = validate

@@ -1,0 +1,100 @@
+"""Markdown report with the plots a reviewer wants: measured vs predicted and residuals vs the
+top covariates, before and after the extension (held-out predictions)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _fmt(v, nd=4):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def write_report(folder: Path, result: dict, plot: dict, title: str = ""):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = [f"# Validation report: {title}", "", f"Rows: {result['n_rows']}, folds: {result['n_folds']}"
+             f" (grouped by {result['grouped_by'] or 'row'}).", "", "## What the baseline model gets wrong", "",
+             "| quantity | n | RMSE | bias | R^2 | top covariate (held-out explained fraction, p) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for q, m in result["quantities"].items():
+        tc = m.get("top_covariates") or []
+        t = f"{tc[0]['name']} ({tc[0]['explained_fraction']:.2f}, p={tc[0]['p_value']:.3f})" if tc else "-"
+        lines.append(f"| {q} | {m.get('n')} | {_fmt(m.get('rmse'))} | {_fmt(m.get('bias'))} | "
+                     f"{_fmt(m.get('r2'), 3)} | {t} |")
+    f = result["finding"]
+    lines += ["", "## Finding", "", f"**{f['cause']}** (covariate: {f['covariate']}). {f['summary']}", ""]
+    if result.get("candidates"):
+        lines += ["Candidates scored on held-out folds (gain in normalised SSE over all measured quantities):", "",
+                  "| term | covariate | held-out gain |", "| --- | --- | --- |"]
+        for c in result["candidates"]:
+            lines.append(f"| {c['name']} | {c['covariate']} | {100 * c['heldout_gain']:.1f}% |")
+        lines.append("")
+    ext = result.get("extension")
+    if ext:
+        lines += ["## Extension", "", f"`{ext['name']}`: {ext.get('doc', '')}", ""]
+        if ext["name"] != "empirical":
+            lines += ["| parameter | value | 95% CI (bootstrap) |", "| --- | --- | --- |"]
+            for k, v in ext["parameters"].items():
+                ci = ext.get("parameter_ci", {}).get(k)
+                lines.append(f"| {k} | {v:.4g} | {('%.4g .. %.4g' % tuple(ci)) if ci else '-'} |")
+            lines.append("")
+        lines += ["## Gain on held-out folds", "", "| quantity | RMSE before | RMSE after | relative gain |",
+                  "| --- | --- | --- | --- |"]
+        for q, g in result.get("gain", {}).items():
+            lines.append(f"| {q} | {_fmt(g['rmse_before'])} | {_fmt(g['rmse_after'])} | {100 * g['relative_gain']:.1f}% |")
+        lines.append("")
+        lines.append(f"Extended model config: `{Path(result.get('model_config', 'extended_model.yaml')).name}`.")
+        lines.append("")
+
+    meas, base, after = plot["measured"], plot["baseline"], plot["after"]
+    qs = [q for q in meas if q != "go"]
+    if qs:
+        fig, axes = plt.subplots(1, len(qs), figsize=(4.6 * len(qs), 4.2), squeeze=False)
+        for ax, q in zip(axes[0], qs):
+            ax.scatter(meas[q], base[q], s=10, alpha=0.6, label="baseline")
+            if after is not None:
+                ax.scatter(meas[q], after[q], s=10, alpha=0.6, label="extended (held-out)")
+            fin = np.isfinite(meas[q])
+            if fin.any():
+                lo, hi = np.nanmin(meas[q]), np.nanmax(meas[q])
+                ax.plot([lo, hi], [lo, hi], "k--", lw=0.8)
+            ax.set_xlabel(f"measured {q}")
+            ax.set_ylabel(f"predicted {q}")
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(folder / "measured_vs_predicted.png", dpi=90)
+        plt.close(fig)
+        lines += ["## Plots", "", "![measured vs predicted](measured_vs_predicted.png)", ""]
+        covs = []
+        for q in qs:
+            for c in plot["structure"].get(q, [])[:2]:
+                if c["name"] not in covs:
+                    covs.append(c["name"])
+        covs = covs[:3]
+        if covs:
+            fig, axes = plt.subplots(len(qs), len(covs), figsize=(4.4 * len(covs), 3.4 * len(qs)), squeeze=False)
+            for i, q in enumerate(qs):
+                for j, c in enumerate(covs):
+                    ax = axes[i][j]
+                    x = plot["covariates"][c]
+                    ax.scatter(x, meas[q] - base[q], s=9, alpha=0.6, label="baseline")
+                    if after is not None:
+                        ax.scatter(x, meas[q] - after[q], s=9, alpha=0.6, label="extended (held-out)")
+                    ax.axhline(0, color="k", lw=0.8)
+                    ax.set_xlabel(c)
+                    ax.set_ylabel(f"residual {q}")
+                    ax.legend(fontsize=7)
+            fig.tight_layout()
+            fig.savefig(folder / "residuals_vs_covariates.png", dpi=80)
+            plt.close(fig)
+            lines += ["![residuals vs covariates](residuals_vs_covariates.png)", ""]
+    (folder / "report.md").write_text("\n".join(lines))

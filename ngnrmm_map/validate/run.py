@@ -1,0 +1,84 @@
+"""File-level validate: read the measurements, run the analysis, write JSON, report and model config."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from ..config import ModelOptions, load_model_options
+from ..errors import InputError, OutputExistsError
+from ..soil.database import SoilDatabase
+from .core import extension_specs, validate_frame
+from .report import write_report
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, (np.floating, float)):
+        return None if not np.isfinite(o) else float(o)
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    return o
+
+
+def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, database=None, vehicles_dir=None,
+                  model_config=None, n_perm=199, n_boot=50, overwrite=False) -> dict:
+    src = Path(measured_csv)
+    if not src.exists():
+        raise InputError("file not found", path=src, layer="measurements")
+    json_out, report_dir = Path(json_out), Path(report_dir)
+    if not overwrite:
+        if json_out.exists():
+            raise OutputExistsError(f"output '{json_out}' exists; pass --overwrite to replace it")
+        if (report_dir / "report.md").exists():
+            raise OutputExistsError(f"report folder '{report_dir}' already holds a report; pass --overwrite")
+    try:
+        df = pd.read_csv(src)
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(f"cannot be read as CSV ({exc})", path=src, layer="measurements") from None
+    options = load_model_options(model_config) if model_config else ModelOptions()
+    db = None
+    if "uscs" in df.columns:
+        dbp = Path(database) if database else Path("configs/st_database.csv")
+        if not dbp.exists():
+            raise InputError("soil database not found (pass --database)", path=dbp, layer="database")
+        db = SoilDatabase.from_csv(dbp)
+    result, plot = validate_frame(df, db=db, vehicles_dir=Path(vehicles_dir) if vehicles_dir else Path("configs/vehicles"),
+                                  options=options, n_folds=n_folds, seed=seed, n_perm=n_perm, n_boot=n_boot,
+                                  source=str(src))
+    report_dir.mkdir(parents=True, exist_ok=True)
+    tmp = report_dir / f".validate-tmp-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
+    try:
+        model_cfg = report_dir / "extended_model.yaml"
+        result["model_config"] = str(model_cfg)
+        ext = extension_specs(result)
+        extended = options.model_dump(mode="json")
+        extended["extensions"] = list(extended.get("extensions", [])) + _jsonable(ext)
+        header = (f"# Extended model fitted by `ngnrmm-map validate` on {src.name}\n"
+                  f"# finding: {result['finding']['cause']} ({result['finding']['covariate']})\n"
+                  f"# use: ngnrmm-map run CONFIG --model-config {model_cfg}\n")
+        (tmp / "extended_model.yaml").write_text(header + yaml.safe_dump({"model": extended}, sort_keys=False))
+        write_report(tmp, result, plot, title=src.name)
+        clean = _jsonable(result)
+        tmp_json = json_out.with_name(f".{json_out.name}.tmp-{os.getpid()}")
+        json_out.parent.mkdir(parents=True, exist_ok=True)
+        tmp_json.write_text(json.dumps(clean, indent=2))
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, report_dir / f.name)
+        os.replace(tmp_json, json_out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return clean

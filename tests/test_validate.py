@@ -1,0 +1,127 @@
+"""validate finds an effect hidden in synthetic measurements, names cause and covariate, and
+shows a held-out gain; noise alone gives 'none'; an effect outside the catalogue 'unexplained'."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from ngnrmm_map.cli.main import cli
+from ngnrmm_map.soil.database import SoilDatabase
+from ngnrmm_map.validate import validate_frame
+
+from conftest import REPO, make_theatre
+from synth_measurements import conditions, hidden_truth
+
+DB = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
+
+
+# (hidden effect, rows, magnitude, noise, seed, confounded slip~slope) -> expected cause, covariate
+CASES = [
+    ("slip_stiffness", 160, 1.0, 1.0, 0, False, "slip_sinkage", "slip"),
+    ("slip_stiffness", 80, 0.5, 2.0, 5, False, "slip_sinkage", "slip"),
+    ("slip_stiffness", 160, 1.0, 1.0, 3, True, "slip_sinkage", "slip"),
+    ("passes", 240, 0.5, 1.0, 6, False, "multi_pass", "pass_number"),
+    ("passes", 120, 1.0, 1.5, 12, False, "multi_pass", "pass_number"),
+    ("wet", 80, 0.7, 2.0, 7, False, "moisture_weakening", "saturation"),
+    ("wet", 200, 1.0, 1.0, 13, False, "moisture_weakening", "saturation"),
+    ("steep", 160, 1.0, 1.0, 4, True, "slope_degradation", "slope_pct"),
+    ("steep", 120, 0.7, 1.0, 14, False, "slope_degradation", "slope_pct"),
+    ("hidden", 120, 0.7, 1.0, 8, False, "unexplained", "tire_pressure_kPa"),
+    ("hidden", 160, 1.0, 1.0, 0, False, "unexplained", "tire_pressure_kPa"),
+]
+
+
+@pytest.mark.parametrize("effect,n,mag,noise,seed,confound,cause,covariate", CASES)
+def test_hidden_effect_is_named_with_heldout_gain(effect, n, mag, noise, seed, confound, cause, covariate):
+    df = hidden_truth(conditions(n, seed, confound=confound), DB, effect, magnitude=mag, noise=noise, seed=seed + 100)
+    r, _ = validate_frame(df, db=DB, n_perm=99, n_boot=0, seed=seed)
+    f = r["finding"]
+    assert (f["cause"], f["covariate"]) == (cause, covariate), (f, r["candidates"])
+    assert f["significant"]
+    gains = [g["relative_gain"] for g in r["gain"].values()]
+    assert max(gains) > 0.1, r["gain"]            # a real held-out improvement on some quantity
+    for g in r["gain"].values():
+        assert g["rmse_after"] <= g["rmse_before"] * 1.05   # and no quantity made much worse
+
+
+@pytest.mark.parametrize("n,noise,seed,confound", [(80, 1.0, 10, True), (160, 1.0, 11, False), (240, 2.0, 9, False)])
+def test_noise_only_gives_none(n, noise, seed, confound):
+    df = hidden_truth(conditions(n, seed, confound=confound), DB, "none", noise=noise, seed=seed + 100)
+    r, _ = validate_frame(df, db=DB, n_perm=99, n_boot=0, seed=seed)
+    assert r["finding"]["cause"] == "none" and r["extension"] is None
+    assert r["finding"]["significant"] is False
+
+
+def test_baseline_metrics_by_hand():
+    df = hidden_truth(conditions(40, 2), DB, "none", noise=0.0)
+    r, plot = validate_frame(df, db=DB, n_perm=19, n_boot=0)
+    # without noise the measurements are the baseline model: RMSE 0, R^2 1
+    for q in ("sinkage_m", "drawbar_pull_N"):
+        assert r["quantities"][q]["rmse"] == pytest.approx(0.0, abs=1e-9)
+        assert r["quantities"][q]["r2"] == pytest.approx(1.0)
+    # add a known offset to one quantity: bias and RMSE equal it
+    df2 = df.copy()
+    df2["drawbar_pull_N"] = df2["drawbar_pull_N"] + 100.0
+    r2, _ = validate_frame(df2, db=DB, n_perm=19, n_boot=0)
+    assert r2["quantities"]["drawbar_pull_N"]["bias"] == pytest.approx(-100.0)
+    assert r2["quantities"]["drawbar_pull_N"]["rmse"] == pytest.approx(100.0)
+
+
+def test_cli_validate_writes_json_report_and_model_config_used_by_run_and_predict(tmp_path, monkeypatch):
+    monkeypatch.chdir(REPO)
+    df = hidden_truth(conditions(120, 21), DB, "wet", magnitude=1.0, noise=1.0, seed=5)
+    csv = tmp_path / "measured.csv"
+    df.to_csv(csv, index=False)
+    out_json, rep = tmp_path / "out.json", tmp_path / "report"
+    r = CliRunner().invoke(cli, ["validate", str(csv), "--json", str(out_json), "--report", str(rep),
+                                 "--folds", "4", "--permutations", "99", "--bootstrap", "8"], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    j = json.loads(out_json.read_text())
+    assert set(j) >= {"n_rows", "quantities", "finding", "extension", "gain", "model_config"}
+    assert j["n_rows"] == 120
+    q = j["quantities"]["sinkage_m"]
+    assert set(q) >= {"n", "rmse", "bias", "r2", "top_covariates"}
+    assert set(q["top_covariates"][0]) == {"name", "explained_fraction", "p_value"}
+    assert j["finding"]["cause"] == "moisture_weakening"
+    ext = j["extension"]
+    for k, (lo, hi) in ext["parameter_ci"].items():
+        assert lo <= hi
+    assert (rep / "report.md").exists() and (rep / "measured_vs_predicted.png").exists()
+    assert (rep / "residuals_vs_covariates.png").exists()
+    model_cfg = rep / "extended_model.yaml"
+    m = yaml.safe_load(model_cfg.read_text())
+    assert m["model"]["extensions"][0]["name"] == "moisture_weakening"
+
+    # predict with the extended model reproduces the held-out improvement on the same rows
+    pred_base, pred_ext = tmp_path / "pb.csv", tmp_path / "pe.csv"
+    cond = tmp_path / "cond.csv"
+    df.drop(columns=["sinkage_m", "drawbar_pull_N", "motion_resistance_coef"]).to_csv(cond, index=False)
+    assert CliRunner().invoke(cli, ["predict", str(cond), "--out", str(pred_base)]).exit_code == 0
+    assert CliRunner().invoke(cli, ["predict", str(cond), "--out", str(pred_ext), "--model-config", str(model_cfg)]).exit_code == 0
+    import pandas as pd
+    pb, pe = pd.read_csv(pred_base), pd.read_csv(pred_ext)
+    rb = np.sqrt(np.mean((pb["sinkage_m"] - df["sinkage_m"]) ** 2))
+    re_ = np.sqrt(np.mean((pe["sinkage_m"] - df["sinkage_m"]) ** 2))
+    assert re_ < 0.8 * rb
+
+    # run accepts it and the map changes
+    cfg = make_theatre(tmp_path / "t")
+    a = CliRunner().invoke(cli, ["run", str(cfg), "--quiet", "--out", str(tmp_path / "a")])
+    b = CliRunner().invoke(cli, ["run", str(cfg), "--quiet", "--out", str(tmp_path / "b"), "--model-config", str(model_cfg)])
+    assert a.exit_code == 0 and b.exit_code == 0, b.output
+    ma = json.loads((tmp_path / "a" / "manifest.json").read_text())["summary"]
+    mb = json.loads((tmp_path / "b" / "manifest.json").read_text())["summary"]
+    assert (ma["go_fraction"], ma["speed_made_good_kph"]["mean_go"]) != (mb["go_fraction"], mb["speed_made_good_kph"]["mean_go"])
+
+
+def test_validate_errors(tmp_path):
+    csv = tmp_path / "m.csv"
+    csv.write_text("slip,load_N\n0.1,100\n")
+    r = CliRunner().invoke(cli, ["validate", str(csv), "--json", str(tmp_path / "o.json"), "--report", str(tmp_path / "r")])
+    assert r.exit_code == 2 and "no measured quantity" in r.output
+    r = CliRunner().invoke(cli, ["validate", str(tmp_path / "nope.csv"), "--json", str(tmp_path / "o.json"),
+                                 "--report", str(tmp_path / "r")])
+    assert r.exit_code == 2 and "not found" in r.output
