@@ -47,6 +47,44 @@ class Provenance(_Strict):
     notes: str = ""
 
 
+class Track(_Strict):
+    """Track geometry for the tracked mobility index of the cone-index model."""
+
+    length_in_contact_m: float = Field(gt=0, description="track length in contact with the ground [m]")
+    width_m: float = Field(gt=0, description="track (shoe) width [m]")
+    bogies_in_contact: int = Field(ge=1, description="road wheels (bogies) in contact, both tracks")
+    shoe_area_m2: float = Field(gt=0, description="area of one track shoe [m2]")
+    grouser_height_m: float = Field(0.0, ge=0, description="grouser height [m]")
+
+
+class ConeIndexVehicle(_Strict):
+    """What the legacy NRMM mobility index needs beyond the wheel section (all optional).
+
+    Absent values derive from the rest of the vehicle: section width = ``wheel.width_m``,
+    outside diameter = 2 ``wheel.radius_m``, section height = ``wheel.section_height_m``,
+    deflection ratio = ``wheel.tire_deflection_m`` / section height, clearance =
+    ``ground_clearance_m``, hp per short ton from ``powertrain.engine_power_kW`` and ``mass_kg``.
+    """
+
+    tracked: bool = False
+    tire_section_width_m: Optional[float] = Field(None, gt=0, le=2.0)
+    tire_diameter_m: Optional[float] = Field(None, gt=0, le=6.0, description="tire outside diameter [m]")
+    tire_section_height_m: Optional[float] = Field(None, gt=0, le=2.0)
+    deflection_ratio: Optional[float] = Field(None, gt=0, lt=1, description="tire deflection / section height [-]")
+    clearance_m: Optional[float] = Field(None, gt=0)
+    chains: bool = False
+    transmission: Literal["automatic", "manual"] = "automatic"
+    hp_per_ton: Optional[float] = Field(None, gt=0, description="engine hp per short ton of gross weight")
+    track: Optional[Track] = None
+
+    @model_validator(mode="after")
+    def _track_if_tracked(self):
+        if self.tracked and self.track is None:
+            raise ValueError("a tracked vehicle needs a 'track' section (length_in_contact_m, width_m, "
+                             "bogies_in_contact, shoe_area_m2)")
+        return self
+
+
 class VehicleConfig(_Strict):
     """A wheeled vehicle (all axles driven)."""
 
@@ -64,6 +102,7 @@ class VehicleConfig(_Strict):
     design_slip: float = Field(0.2, gt=0, le=1, description="slip at which traction capability is rated [-]")
     vehicle_resistance_coef: float = Field(0.02, ge=0, le=0.5, description="running gear / powertrain rolling resistance mu_vehicle (pavement coast-down) [-]")
     firm_surface: FirmSurface = FirmSurface()
+    cone_index: Optional[ConeIndexVehicle] = Field(None, description="legacy NRMM cone-index model inputs")
 
     @property
     def weight_N(self) -> float:
@@ -83,9 +122,18 @@ class VehicleConfig(_Strict):
 NonSoilBehaviour = Literal["nogo", "firm"]
 
 
-class ModelOptions(_Strict):
-    """Options of the Simple Terramechanics model (a model config file holds these keys)."""
+ModelName = Literal["simple_terramechanics", "cone_index"]
 
+
+class ModelOptions(_Strict):
+    """Options of the Simple Terramechanics model (a model config file holds these keys).
+
+    ``name`` selects the soil model: Simple Terramechanics (default) or the legacy NRMM
+    cone-index model (``ngnrmm_map.cone_index_model``), which uses ``frozen_below_c`` and
+    ``non_soil`` the same way and ignores the ST-specific options.
+    """
+
+    name: ModelName = "simple_terramechanics"
     pressure_sinkage: Literal["bekker", "bernstein"] = "bekker"
     second_layer: bool = True
     frozen_below_c: float = Field(-1.0, description="soil colder than this behaves as a firm surface [degC]")
@@ -174,6 +222,11 @@ class RunConfig(_Strict):
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
+    @field_validator("model", mode="before")
+    @classmethod
+    def _model_by_name(cls, v):
+        return {"name": v} if isinstance(v, str) else v
+
 
 # --------------------------------------------------------------------------- loading
 def _format_validation(err: ValidationError, path, model_cls) -> str:
@@ -222,13 +275,15 @@ def load_vehicle(path) -> VehicleConfig:
 def load_model_options(path) -> ModelOptions:
     data = read_yaml(path)
     data = data.get("model", data)
+    data = {"name": data} if isinstance(data, str) else data
     return _validate(ModelOptions, data, path)
 
 
 class ResolvedRun:
     """A validated run configuration with its paths resolved and vehicle / model loaded."""
 
-    def __init__(self, path, config: RunConfig, model_override: Optional[str] = None):
+    def __init__(self, path, config: RunConfig, model_override: Optional[str] = None,
+                 model_name: Optional[str] = None):
         self.path = Path(path)
         self.config = config
         base = self.path.parent
@@ -244,6 +299,8 @@ class ResolvedRun:
         if mc:
             self.model_config_path = Path(mc) if model_override else self.resolve(mc)
             self.model = load_model_options(self.model_config_path)
+        if model_name:
+            self.model = _validate(ModelOptions, {**self.model.model_dump(), "name": model_name}, "--model")
 
     def resolve(self, p) -> Path:
         q = Path(p).expanduser()
@@ -258,9 +315,10 @@ class ResolvedRun:
         return self.resolve(v.path)
 
 
-def load_run(path, model_override=None) -> ResolvedRun:
+def load_run(path, model_override=None, model_name=None) -> ResolvedRun:
+    """Load a run; ``model_override`` is a model config file, ``model_name`` a model by name."""
     cfg = _validate(RunConfig, read_yaml(path), path)
-    return ResolvedRun(path, cfg, model_override)
+    return ResolvedRun(path, cfg, model_override, model_name)
 
 
 __all__ = ["VehicleConfig", "ModelOptions", "RunConfig", "ResolvedRun", "load_run", "load_vehicle",

@@ -40,7 +40,9 @@ FLOAT_NODATA = -9999.0
 #: Per-chunk model outputs, in the order of the stacked block array.
 BLOCK_FIELDS = ("go", "speed_kph", "limiting_factor", "sinkage_m", "motion_resistance_coef",
                 "max_slope_traction_pct", "max_slope_power_pct", "operating_slip", "grade_pct",
-                "saturation", "db_extrapolated", "pz_extrapolated")
+                "saturation", "db_extrapolated", "pz_extrapolated", "go_50_passes", "rci_psi")
+
+ST, CI = "simple_terramechanics", "cone_index"
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,7 @@ class OutputSpec:
     units: str
     resampling: str
     intermediate: bool = False
+    models: tuple = (ST, CI)           # the soil models that write this output
 
 
 OUTPUTS = (
@@ -61,7 +64,13 @@ OUTPUTS = (
                "speed made good (harmonic mean of up- and downhill speed on the steepest slope; 0 where NOGO)", "km/h", "AVERAGE"),
     OutputSpec("limiting_factor.tif", "limiting_factor", "uint8", codes.UINT8_NODATA,
                "limiting factor of speed or cause of NOGO", "class", "NEAREST"),
-    OutputSpec("sinkage_m.tif", "sinkage_m", "float32", FLOAT_NODATA, "static wheel sinkage", "m", "AVERAGE", True),
+    OutputSpec("go_50_passes.tif", "go_50_passes", "uint8", codes.UINT8_NODATA,
+               "GO for 50 passes (1: RCI >= VCI50 and GO, 0 otherwise)", "class", "NEAREST", models=(CI,)),
+    OutputSpec("sinkage_m.tif", "sinkage_m", "float32", FLOAT_NODATA, "static wheel sinkage", "m", "AVERAGE", True,
+               models=(ST,)),
+    OutputSpec("rci_psi.tif", "rci_psi", "float32", FLOAT_NODATA,
+               "soil strength from SMSP II: rating cone index (cone index for clean sands and gravels)", "psi",
+               "AVERAGE", True, models=(CI,)),
     OutputSpec("motion_resistance_coef.tif", "motion_resistance_coef", "float32", FLOAT_NODATA,
                "soil compaction motion-resistance coefficient mu_soil", "1", "AVERAGE", True),
     OutputSpec("max_slope_traction_pct.tif", "max_slope_traction_pct", "float32", FLOAT_NODATA,
@@ -87,11 +96,13 @@ def _check_range(a, lo, hi, layer, path, what):
                          path=path, layer=layer)
 
 
-def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths):
+def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, vehicle=None):
     _check_range(w, 0.0, 1000.0, "moisture", paths["moisture"], "% (gravimetric, dry basis)")
     _check_range(rho, 0.5, 2.8, "density", paths["density"], "g/cm3")
     _check_range(temp, -80.0, 80.0, "temperature", paths["temperature"], "degC")
     _check_range(depth, 0.0, None, "layer_depth", paths["layer_depth"], "m")
+    if options.name == CI:
+        return _ci_block(cls, w, rho, temp, grade, db=db, gear=gear, options=options, vehicle=vehicle)
     soil = soil_from_database(db, cls, w, rho, temp, depth, gear.width, gear.lug_fraction, options)
     soil.valid = soil.valid & np.isfinite(grade)
     covariates = {"moisture_pct": w, "dry_density_g_cm3": rho, "temperature_C": temp,
@@ -103,7 +114,25 @@ def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths):
     out["db_extrapolated"] = soil.extrapolated & soil.valid
     for i, f in enumerate(BLOCK_FIELDS):
         key = {"db_extrapolated": "db_extrapolated"}.get(f, f)
-        stack[i] = out[key]
+        stack[i] = out.get(key, np.nan)
+    return stack
+
+
+def _ci_block(cls, w, rho, temp, grade, *, db, gear, options, vehicle):
+    """The cone-index model on one chunk, stacked like the ST block (absent fields NaN)."""
+    from .cone_index_model import evaluate_cells_ci
+    from .soil.state import degree_of_saturation
+
+    out = evaluate_cells_ci(cls, w, temp, gear, vehicle, grade, options)
+    valid = np.isfinite(out["go"])
+    soil = (cls >= 1) & (cls <= len(codes.USCS_CLASSES))
+    gs = db.class_constants(np.where(soil, cls, 0))["specific_gravity"]
+    out["grade_pct"] = np.where(valid, 100.0 * grade, np.nan)
+    out["saturation"] = np.where(valid & soil, degree_of_saturation(w, rho, gs), np.nan)
+    out["db_extrapolated"] = np.zeros(cls.shape)
+    stack = np.empty((len(BLOCK_FIELDS),) + cls.shape, dtype=np.float32)
+    for i, f in enumerate(BLOCK_FIELDS):
+        stack[i] = out.get(f, np.nan)
     return stack
 
 
@@ -138,14 +167,14 @@ def _cast_for(spec: OutputSpec):
 
 
 def _tags(spec: OutputSpec, run: ResolvedRun):
-    t = {"units": spec.units, "model": "simple_terramechanics", "vehicle": run.vehicle.name,
+    t = {"units": spec.units, "model": run.model.name, "vehicle": run.vehicle.name,
          "software": f"ngnrmm-map {__version__}", "run_name": run.config.name}
     if spec.field == "limiting_factor":
         t["code_table"] = json.dumps(codes.LIMITING_FACTORS)
         for k, v in codes.LIMITING_FACTORS.items():
             t[f"CODE_{k}"] = v
         t["CODE_255"] = "nodata"
-    if spec.field == "go":
+    if spec.field in ("go", "go_50_passes"):
         t["code_table"] = json.dumps({1: "GO", 0: "NOGO", 255: "nodata"})
     return t
 
@@ -216,8 +245,13 @@ def target_grid(run: ResolvedRun) -> Grid:
     return grid
 
 
-def prepare_output_dir(out_dir: Path, overwrite: bool, intermediates: bool, quicklook: bool):
-    names = [o.name for o in OUTPUTS if intermediates or not o.intermediate] + ["manifest.json"]
+def output_specs(intermediates: bool, model: str = ST) -> list:
+    """The outputs a run of ``model`` writes (main ones, and intermediates on request)."""
+    return [o for o in OUTPUTS if (intermediates or not o.intermediate) and model in o.models]
+
+
+def prepare_output_dir(out_dir: Path, overwrite: bool, intermediates: bool, quicklook: bool, model: str = ST):
+    names = [o.name for o in output_specs(intermediates, model)] + ["manifest.json"]
     if quicklook:
         names.append("quicklook.png")
     if out_dir.exists() and not out_dir.is_dir():
@@ -240,21 +274,24 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
     chunks = int(chunks or run.config.chunks)
     intermediates = run.config.outputs.intermediates if intermediates is None else intermediates
     out_dir = Path(out_dir) if out_dir is not None else run.resolve(run.config.outputs.dir)
-    prepare_output_dir(out_dir, overwrite, intermediates, run.config.outputs.quicklook)
+    prepare_output_dir(out_dir, overwrite, intermediates, run.config.outputs.quicklook, run.model.name)
 
     db = SoilDatabase.from_csv(run.database_path)
     grid = target_grid(run)
     layers, paths = build_inputs(run, grid, chunks)
     grade = grade_from_dem(layers["dem"], grid)
     gear = Gear.from_vehicle(run.vehicle)
+    if run.model.name == CI:
+        from .cone_index_model import check_vehicle
+        check_vehicle(run.vehicle)        # configuration errors before any chunk is computed
     timings["setup_s"] = time.perf_counter() - t0
 
     stack = da.map_blocks(
         _model_block, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
-        layers["layer_depth"], grade, db=db, gear=gear, options=run.model, paths=paths,
+        layers["layer_depth"], grade, db=db, gear=gear, options=run.model, paths=paths, vehicle=run.vehicle,
         dtype=np.float32, new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
     idx = {f: i for i, f in enumerate(BLOCK_FIELDS)}
-    specs = [o for o in OUTPUTS if intermediates or not o.intermediate]
+    specs = output_specs(intermediates, run.model.name)
 
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp_dir = out_dir / f".ngnrmm-tmp-{uuid.uuid4().hex[:8]}"
@@ -288,6 +325,8 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
             "db_extrapolated_cells": (stack[idx["db_extrapolated"]] == 1).sum(),
             "pz_extrapolated_cells": (stack[idx["pz_extrapolated"]] == 1).sum(),
         }
+        if run.model.name == CI:
+            stats_graph["go_50_cells"] = (stack[idx["go_50_passes"]] == 1).sum()
         t1 = time.perf_counter()
         stored = da.store(sources, targets, lock=False, compute=False)
         bar = _progress_bar() if progress else nullcontext()
@@ -304,10 +343,12 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
         timings["cog_s"] = time.perf_counter() - t2
 
         summary = _summary(stats)
+        if run.model.name == CI:
+            summary.update(_ci_summary(run, stats))
         if run.config.outputs.quicklook:
             t3 = time.perf_counter()
             from .quicklook import write_quicklook
-            write_quicklook(tmp_dir, tmp_dir / "quicklook.png", title=f"{run.config.name}: {run.vehicle.name}")
+            write_quicklook(tmp_dir, tmp_dir / "quicklook.png", title=f"{run.config.name}: {run.vehicle.name} ({run.model.name})")
             timings["quicklook_s"] = time.perf_counter() - t3
         timings["total_s"] = time.perf_counter() - t0
         manifest = _manifest(run, grid, paths, chunks, specs, summary, timings, scheduler)
@@ -341,6 +382,18 @@ def _summary(stats):
         "database_extrapolated_cells": int(stats["db_extrapolated_cells"]),
         "pz_beyond_pmax_cells": int(stats["pz_extrapolated_cells"]),
     }
+
+
+def _ci_summary(run, stats):
+    """Cone-index run: the vehicle's MI, VCI1, VCI50 and the 50-pass GO fraction."""
+    from .cone_index_model import cone_index_vehicle
+
+    p = cone_index_vehicle(run.vehicle)
+    valid = int(stats["valid_cells"])
+    go50 = int(stats["go_50_cells"])
+    return {"cone_index_vehicle": {"mobility_index": round(p.mobility_index, 3), "vci1_psi": round(p.vci1_psi, 3),
+                                   "vci50_psi": round(p.vci50_psi, 3), "deflection_ratio": p.deflection_ratio},
+            "go_50_passes_cells": go50, "go_50_passes_fraction": go50 / valid if valid else None}
 
 
 def _f(x):

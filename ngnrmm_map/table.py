@@ -50,6 +50,9 @@ def _has(df, cols):
 def predict_frame(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=DEFAULT_VEHICLES,
                   options: ModelOptions = ModelOptions(), source="table") -> pd.DataFrame:
     """Predict every row of ``df``; returns ``df`` with the predicted columns appended."""
+    if options.name == "cone_index":     # the legacy model: its own columns (rci_psi, vci1_psi, go_50_passes)
+        from .cone_index_model import predict_frame_ci
+        return predict_frame_ci(df, vehicles_dir, options, source)
     prepared = prepare_rows(df, db=db, vehicles_dir=vehicles_dir, options=options, source=source)
     results, lf = evaluate_prepared(prepared, options.extensions)
     res = df.copy()
@@ -221,7 +224,8 @@ def _vehicle(name, vehicles_dir, source):
     return load_vehicle(p)
 
 
-def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_config=None, overwrite=False) -> int:
+def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_config=None, overwrite=False,
+                 model_name=None) -> int:
     """Read a conditions CSV, predict, write the predictions CSV atomically. Returns the row count."""
     src = Path(conditions)
     if not src.exists():
@@ -234,8 +238,10 @@ def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_co
     except Exception as exc:  # noqa: BLE001 - pandas raises many types
         raise InputError(f"cannot be read as CSV ({exc})", path=src, layer="conditions") from None
     options = load_model_options(model_config) if model_config else ModelOptions()
+    if model_name:
+        options = options.model_copy(update={"name": model_name})
     db = None
-    if "uscs" in df.columns:
+    if "uscs" in df.columns and options.name != "cone_index":
         dbp = Path(database) if database else DEFAULT_DATABASE
         if not dbp.exists():
             raise InputError("soil database not found (pass --database)", path=dbp, layer="database")

@@ -28,3 +28,14 @@ vehicle_resistance_coef: 0.025
 firm_surface:
   traction_coef: 0.75
   slip_ref: 0.05
+# Legacy NRMM cone-index model inputs (mobility index). Tire 37x12.50R16.5: section width 12.5 in,
+# outside diameter 37 in, section height (37 - 16.5)/2 = 10.25 in; deflection ratio from the
+# deflection above (0.03 m / 0.26 m); automatic transmission; hp per ton from the powertrain.
+cone_index:
+  tracked: false
+  tire_section_width_m: 0.3175
+  tire_diameter_m: 0.94
+  tire_section_height_m: 0.26
+  deflection_ratio: 0.115
+  chains: false
+  transmission: automatic

@@ -29,3 +29,14 @@ vehicle_resistance_coef: 0.02
 firm_surface:
   traction_coef: 0.75
   slip_ref: 0.05
+# Legacy NRMM cone-index model inputs (mobility index), representative and consistent with the
+# wheel section: section width 0.22 m, diameter 2 x 0.33 m, section height 0.16 m, deflection
+# ratio 0.015 m / 0.16 m; automatic transmission; hp per ton from the powertrain.
+cone_index:
+  tracked: false
+  tire_section_width_m: 0.22
+  tire_diameter_m: 0.66
+  tire_section_height_m: 0.16
+  deflection_ratio: 0.094
+  chains: false
+  transmission: automatic

@@ -27,3 +27,14 @@ vehicle_resistance_coef: 0.03
 firm_surface:
   traction_coef: 0.75
   slip_ref: 0.05
+# Legacy NRMM cone-index model inputs (mobility index), representative and consistent with the
+# wheel section: section width 0.37 m, diameter 2 x 0.56 m, section height 0.33 m, deflection
+# ratio 0.04 m / 0.33 m; automatic transmission; hp per ton from the powertrain.
+cone_index:
+  tracked: false
+  tire_section_width_m: 0.37
+  tire_diameter_m: 1.12
+  tire_section_height_m: 0.33
+  deflection_ratio: 0.121
+  chains: false
+  transmission: automatic

@@ -14,14 +14,16 @@ from .common import fail as _fail
 @click.option("--database", type=click.Path(dir_okay=False), help="soil database CSV (default: configs/st_database.csv)")
 @click.option("--vehicles-dir", type=click.Path(file_okay=False), help="folder of vehicle YAMLs (default: configs/vehicles)")
 @click.option("--model-config", type=click.Path(dir_okay=False), help="model options YAML")
+@click.option("--model", "model_name", type=click.Choice(["simple_terramechanics", "cone_index"]),
+              help="soil model (default: the model config's, else simple_terramechanics)")
 @click.option("--overwrite", is_flag=True, help="replace an existing output file")
-def predict(conditions, out_csv, database, vehicles_dir, model_config, overwrite):
+def predict(conditions, out_csv, database, vehicles_dir, model_config, model_name, overwrite):
     """Evaluate the model on the rows of CONDITIONS.csv and write PRED.csv."""
     try:
         from ..table import predict_file
 
         n = predict_file(conditions, out_csv, database=database, vehicles_dir=vehicles_dir,
-                         model_config=model_config, overwrite=overwrite)
+                         model_config=model_config, overwrite=overwrite, model_name=model_name)
     except NgnrmmError as exc:
         _fail(exc)
     click.echo(f"{n} rows -> {out_csv}")

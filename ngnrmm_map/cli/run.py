@@ -16,14 +16,16 @@ from .common import fail as _fail
 @click.option("--intermediates/--no-intermediates", default=None,
               help="also write sinkage, motion resistance, max slopes, slip, slope, saturation")
 @click.option("--model-config", type=click.Path(dir_okay=False), help="model options YAML (e.g. from validate)")
+@click.option("--model", "model_name", type=click.Choice(["simple_terramechanics", "cone_index"]),
+              help="soil model (overrides the config's model.name; default simple_terramechanics)")
 @click.option("--quiet", is_flag=True, help="no progress bar")
-def run(config, out_dir, chunks, overwrite, intermediates, model_config, quiet):
+def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_name, quiet):
     """Map the theatre described by CONFIG (YAML) and write COG GeoTIFFs."""
     try:
         from ..config import load_run
         from ..pipeline import run_pipeline
 
-        r = load_run(config, model_override=model_config)
+        r = load_run(config, model_override=model_config, model_name=model_name)
         m = run_pipeline(r, out_dir=out_dir, chunks=chunks, overwrite=overwrite, progress=not quiet,
                          intermediates=intermediates)
     except NgnrmmError as exc:
@@ -31,7 +33,7 @@ def run(config, out_dir, chunks, overwrite, intermediates, model_config, quiet):
     s = m["summary"]
     smg = s["speed_made_good_kph"]
     gf = s["go_fraction"]
-    click.echo(f"{m['run']['name']}: {s['valid_cells']} cells, GO {100 * gf:.1f}%" if gf is not None
+    click.echo(f"{m['run']['name']} ({r.model.name}): {s['valid_cells']} cells, GO {100 * gf:.1f}%" if gf is not None
                else f"{m['run']['name']}: no valid cells")
     if smg["min_go"] is not None:
         click.echo(f"speed made good (GO cells): {smg['min_go']:.1f}-{smg['max']:.1f} km/h, mean {smg['mean_go']:.1f}")

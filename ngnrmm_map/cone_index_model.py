@@ -1,0 +1,307 @@
+"""The legacy NRMM cone-index model per cell: USCS + moisture -> RCI -> GO (VCI1) and speed.
+
+The incumbent beside Simple Terramechanics, over the same inputs and with the same outputs, so
+that every map can be compared with what NRMM would have said. Per cell:
+
+1. **Soil strength** from USCS class and moisture by the SMSP II relations
+   (:func:`ngnrmm_map.physics.cone_index.soil_strength_psi`): CI for clean sands and gravels
+   (GW GP SW SP), RCI for the rest; reported as ``rci_psi``. Frozen soil (colder than
+   ``options.frozen_below_c``) and non-soil classes behave as in the ST model: firm surfaces, or
+   NOGO by class. Dry density and layer depth are not used: SMSP II rates the critical layer
+   (3-9 in, 6-12 in or 0-12 in deep by wheel load) from moisture and class alone, and the one
+   moisture of the cell is taken as that of the critical layer.
+2. **Vehicle**: mobility index MI, VCI1 and VCI50 from the vehicle's ``cone_index`` section
+   (:func:`cone_index_vehicle`; primary vs reproduced sources as marked in the physics module).
+3. **GO** where RCI >= VCI1 (else NOGO, limiting factor ``soil_strength``); ``go_50_passes``
+   where also RCI >= VCI50.
+4. **Speed**: traction and motion-resistance coefficients from the ERDC vehicle-terrain
+   relations on the strength (fine-grained relation for RCI-rated classes, coarse-grained for
+   the CI-rated clean sands and gravels), then exactly the slope, power, minimum-speed and
+   braking rules of the ST model (:func:`ngnrmm_map.model.vehicle_speed_and_go`), so the two
+   speed maps differ only in the soil model.
+
+Conventions: the ERDC relations rate every wheel on the soil as it is (no reduction for wheels
+running in the leading wheel's rut, unlike the ST model's compaction resistance); the wheel load
+is the static W/(2N), as in the ST model; the coarse-grained curve is read as net traction
+(gross = net + motion resistance at the design slip). Units: SI at the interface (N, m, m/s),
+US customary inside the physics (lb, in, psi).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from . import codes
+from .config import ModelOptions, VehicleConfig
+from .errors import ConfigError
+from .model import Gear, vehicle_speed_and_go
+from .physics import cone_index as ci
+from .physics.mobility import SLIP_ITERATIONS, traction_limited_slope_pct
+from .physics.shear import firm_surface_traction_coef
+from .soil.state import is_frozen
+
+MODEL_NAME = "cone_index"
+
+#: Keys :func:`evaluate_cells_ci` adds to those of :func:`ngnrmm_map.model.evaluate_cells`.
+EXTRA_FIELDS = ("rci_psi", "vci1_psi", "vci50_psi", "mobility_index", "go_50_passes")
+
+
+@dataclass(frozen=True)
+class ConeIndexVehicleParams:
+    """A vehicle as the cone-index model sees it (US customary units) and its MI, VCI1, VCI50."""
+
+    gross_weight_lb: float
+    n_axles: int
+    n_tires: int
+    section_width_in: float
+    diameter_in: float
+    section_height_in: float
+    deflection_ratio: float
+    clearance_in: float
+    hp_per_ton: float
+    chains: bool
+    manual_transmission: bool
+    tracked: bool
+    mobility_index: float
+    vci1_psi: float
+    vci50_psi: float
+
+    @property
+    def deflection_in(self) -> float:
+        return self.deflection_ratio * self.section_height_in
+
+
+def cone_index_vehicle(v: VehicleConfig) -> ConeIndexVehicleParams:
+    """MI, VCI1 and VCI50 of a vehicle from its ``cone_index`` section (defaults from ``wheel``).
+
+    Raises :class:`ngnrmm_map.errors.ConfigError` where the mobility index cannot be formed
+    (no tire section height, zero deflection).
+    """
+    from .config import ConeIndexVehicle
+
+    c = v.cone_index or ConeIndexVehicle()
+    W_lb = v.mass_kg * ci.KG_TO_LB
+    b_m = c.tire_section_width_m or v.wheel.width_m
+    d_m = c.tire_diameter_m or 2.0 * v.wheel.radius_m
+    h_m = c.tire_section_height_m or v.wheel.section_height_m
+    if h_m is None:
+        raise ConfigError(f"vehicle '{v.name}': the cone-index model needs the tire section height "
+                          "(cone_index.tire_section_height_m or wheel.section_height_m)")
+    ratio = c.deflection_ratio if c.deflection_ratio is not None else v.wheel.tire_deflection_m / h_m
+    if not ratio > 0:
+        raise ConfigError(f"vehicle '{v.name}': the cone-index model needs a tire deflection ratio > 0 "
+                          "(cone_index.deflection_ratio or wheel.tire_deflection_m)")
+    clearance_in = (c.clearance_m or v.ground_clearance_m) * ci.M_TO_IN
+    hp_per_ton = c.hp_per_ton or (v.powertrain.engine_power_kW * ci.KW_TO_HP) / (W_lb / ci.SHORT_TON_LB)
+    manual = c.transmission == "manual"
+    if c.tracked:
+        t = c.track
+        mi = float(ci.tracked_mobility_index(
+            W_lb, t.length_in_contact_m * ci.M_TO_IN, t.width_m * ci.M_TO_IN, t.bogies_in_contact,
+            t.shoe_area_m2 * ci.M_TO_IN ** 2, clearance_in, hp_per_ton, t.grouser_height_m * ci.M_TO_IN, manual))
+        vci1, vci50 = float(ci.vci1_tracked(mi)), float("nan")
+    else:
+        mi = float(ci.wheeled_mobility_index(W_lb, v.n_axles, v.n_wheels, b_m * ci.M_TO_IN, d_m * ci.M_TO_IN,
+                                             clearance_in, hp_per_ton, c.chains, manual))
+        vci1, vci50 = float(ci.vci1_wheeled(mi, ratio)), float(ci.vci50_wheeled(mi))
+    return ConeIndexVehicleParams(
+        gross_weight_lb=W_lb, n_axles=v.n_axles, n_tires=v.n_wheels, section_width_in=b_m * ci.M_TO_IN,
+        diameter_in=d_m * ci.M_TO_IN, section_height_in=h_m * ci.M_TO_IN, deflection_ratio=ratio,
+        clearance_in=clearance_in, hp_per_ton=hp_per_ton, chains=c.chains, manual_transmission=manual,
+        tracked=c.tracked, mobility_index=mi, vci1_psi=vci1, vci50_psi=vci50)
+
+
+def check_vehicle(v: VehicleConfig) -> ConeIndexVehicleParams:
+    """The vehicle's cone-index parameters, or a ConfigError if the model cannot map it."""
+    p = cone_index_vehicle(v)
+    if p.tracked:
+        raise ConfigError(f"vehicle '{v.name}': the cone-index model maps wheeled vehicles; "
+                          "the ERDC traction relations here are for tires (tracked MI and VCI1 are in "
+                          "ngnrmm_map.physics.cone_index)")
+    return p
+
+
+def _solve_slip(mu_t, mu_required, design_slip, shape, iterations=SLIP_ITERATIONS):
+    """Slip in [0, i_design] where the (monotone) traction curve ``mu_t`` meets ``mu_required``.
+
+    The bisection of :func:`ngnrmm_map.physics.mobility.solve_operating_slip` for any curve.
+    """
+    lo = np.zeros(shape)
+    hi = np.broadcast_to(np.asarray(design_slip, dtype=float), shape).copy()
+    with np.errstate(invalid="ignore"):
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            enough = mu_t(mid) >= mu_required
+            hi = np.where(enough, mid, hi)
+            lo = np.where(enough, lo, mid)
+    return np.where(np.asarray(mu_required) <= 0.0, 0.0, 0.5 * (lo + hi))
+
+
+def evaluate_cells_ci(class_index, moisture_pct, temperature_c, gear: Gear, vehicle: VehicleConfig, grade,
+                      options: ModelOptions = ModelOptions(), slip=None,
+                      params: Optional[ConeIndexVehicleParams] = None) -> dict:
+    """Evaluate the cone-index model per cell.
+
+    Parameters
+    ----------
+    class_index : USCS / surface codes of :data:`ngnrmm_map.codes.DEFAULT_USCS_CODES` (0 nodata)
+    moisture_pct : gravimetric moisture [%, dry basis]
+    temperature_c : soil temperature [degC] (frozen below ``options.frozen_below_c``)
+    gear : the vehicle's running gear and powertrain (:meth:`Gear.from_vehicle`)
+    vehicle : the vehicle configuration (for the mobility index)
+    grade : tan(theta) of the steepest slope of the cell [-]
+    options : model options (``non_soil``, ``frozen_below_c``)
+    slip : slip at which ``traction_coef``, ``dp_coef`` and ``drawbar_pull_N`` are reported
+        (default: the design slip)
+    params : precomputed :func:`cone_index_vehicle` (default: from ``vehicle``)
+
+    Returns
+    -------
+    dict with the keys of :func:`ngnrmm_map.model.evaluate_cells` (``sinkage_m`` NaN: the model
+    has no sinkage; ``buried``, ``pz_extrapolated`` False) and ``rci_psi`` (strength: RCI, or CI
+    for clean sands and gravels; NaN on firm and non-soil cells), ``vci1_psi``, ``vci50_psi``,
+    ``mobility_index`` (per valid cell), ``go_50_passes`` (1/0, NaN nodata).
+    """
+    p = params or check_vehicle(vehicle)
+    if not gear.has_powertrain:
+        raise ConfigError("the cone-index model needs a vehicle with a powertrain")
+    cls = np.asarray(class_index).astype(np.int64)
+    w = np.asarray(moisture_pct, dtype=float)
+    temp = np.asarray(temperature_c, dtype=float)
+    g = np.asarray(grade, dtype=float)
+    shape = np.broadcast_shapes(cls.shape, w.shape, temp.shape, g.shape)
+    cls = np.broadcast_to(cls, shape)
+
+    soil = (cls >= 1) & (cls <= len(codes.USCS_CLASSES))
+    firm_nonsoil = np.zeros(shape, bool)
+    impassable = np.zeros(shape, bool)
+    for name, behaviour in options.non_soil.items():
+        m = cls == codes.CLASS_INDEX[name]
+        if behaviour == "firm":
+            firm_nonsoil |= m
+        else:
+            impassable |= m
+    frozen = soil & is_frozen(temp, options.frozen_below_c)
+    firm = firm_nonsoil | frozen
+    soft = soil & ~frozen
+    valid = (soil | firm_nonsoil | impassable) & np.where(soil, np.isfinite(w) & np.isfinite(temp), True) \
+        & np.isfinite(g)
+
+    strength = np.where(soft, ci.soil_strength_psi(np.where(soil, cls, 0), w), np.nan)
+    sandy = ci.uses_cone_index(cls)
+
+    # ERDC vehicle-terrain relations on the strength, per wheel (static load, as in the ST model).
+    G = np.abs(g)
+    cos_t = np.cos(np.arctan(G))
+    W_w_lb = gear.wheel_load * ci.N_TO_LB
+    b, d, h = p.section_width_in, p.diameter_in, p.section_height_in
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        nc = ci.fine_grained_numeric(strength, b, d, W_w_lb, p.deflection_ratio)
+        r = ci.coarse_grained_pressure_ratio(strength, b, d, h, p.deflection_in, W_w_lb)
+        mr_fine = ci.fine_grained_motion_resistance_coef(nc)
+        mr_coarse = ci.coarse_grained_motion_resistance_coef(r, gear.design_slip)
+    mu_soil = np.where(firm | impassable, 0.0, np.where(sandy, mr_coarse, mr_fine))
+
+    def mu_t(i):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            fine = ci.fine_grained_traction_coef(i, nc, b, d)
+            coarse = ci.coarse_grained_net_traction_coef(i, r) + mr_coarse
+        hard = firm_surface_traction_coef(i, gear.firm_mu, gear.firm_slip_ref)
+        return np.where(firm, hard, np.where(sandy, coarse, fine))
+
+    report_slip = gear.design_slip if slip is None else slip
+    mu_t_report = np.broadcast_to(mu_t(report_slip), shape)
+    mu_t_design = np.broadcast_to(mu_t(gear.design_slip), shape)
+    dp = mu_t_report - mu_soil - gear.mu_vehicle
+    W_w = gear.wheel_load
+    out = {
+        "sinkage_m": np.full(shape, np.nan),
+        "buried": np.zeros(shape, bool),
+        "pz_extrapolated": np.zeros(shape, bool),
+        "motion_resistance_coef": mu_soil,
+        "traction_coef": mu_t_report,
+        "dp_coef": dp,
+        "drawbar_pull_N": dp * W_w * 2.0 * gear.n_axles,
+        "max_slope_traction_pct": traction_limited_slope_pct(mu_t_design, mu_soil, gear.mu_vehicle),
+    }
+    mu_up = mu_soil + gear.mu_vehicle + G
+    mu_dn = mu_soil + gear.mu_vehicle - G
+    slip_up = _solve_slip(mu_t, mu_up, gear.design_slip, shape)
+    slip_dn = _solve_slip(mu_t, mu_dn, gear.design_slip, shape)
+    out["operating_slip"] = slip_up
+    mu_soil = np.where(impassable, np.nan, mu_soil)
+
+    soil_limited = soft & ~(strength >= p.vci1_psi)
+    out.update(vehicle_speed_and_go(gear, cos_t, mu_soil, mu_up, mu_dn, mu_t_design, slip_up, slip_dn,
+                                    np.zeros(shape, bool), impassable, valid, soil_limited=soil_limited))
+    go = out["go"] == 1.0
+    go50 = go & (firm | (strength >= p.vci50_psi))
+    out.update(rci_psi=strength, vci1_psi=np.full(shape, p.vci1_psi), vci50_psi=np.full(shape, p.vci50_psi),
+               mobility_index=np.full(shape, p.mobility_index), go_50_passes=go50.astype(float))
+    return _mask_invalid(out, valid)
+
+
+def _mask_invalid(out: dict, valid) -> dict:
+    for k, v in out.items():
+        if k == "limiting_factor":
+            continue
+        a = np.asarray(v)
+        out[k] = np.where(valid, a, False) if a.dtype == bool else np.where(valid, a.astype(float), np.nan)
+    return out
+
+
+
+# --------------------------------------------------------------------------- table mode
+#: Columns the cone-index model adds in table mode (``predict --model cone_index``).
+TABLE_COLUMNS = ("rci_psi", "vci1_psi", "go_50_passes")
+
+
+def predict_frame_ci(df, vehicles_dir, options: ModelOptions = ModelOptions(), source="table"):
+    """Table mode of the cone-index model: ``df`` with the predicted columns appended.
+
+    Rows need ``uscs``, ``moisture_pct`` and ``vehicle`` (a YAML name in ``vehicles_dir``: the
+    mobility index needs the whole vehicle); ``temperature_C`` (default 20), ``slope_pct``
+    (default 0) and ``slip`` (default: the design slip) are optional. Written: the columns of
+    :data:`ngnrmm_map.table.PREDICTED_COLUMNS` (``sinkage_m`` NaN) and :data:`TABLE_COLUMNS`.
+    """
+    from .errors import InputError
+    from .table import PREDICTED_COLUMNS, _class_codes, _num, _rows, _vehicle
+
+    n = len(df)
+    for col in ("uscs", "moisture_pct", "vehicle"):
+        if col not in df.columns:
+            raise InputError(f"column '{col}' is needed by the cone-index model (it rates soil by USCS class and "
+                             "moisture and the vehicle by its mobility index)", path=source, layer=col)
+    names = df["vehicle"].astype(str).str.strip()
+    missing = (df["vehicle"].isna() | (names == "")).to_numpy()
+    if missing.any():
+        raise InputError(f"rows {_rows(missing)} have no 'vehicle' (the cone-index model needs one per row)",
+                         path=source, layer="vehicle")
+    cls = _class_codes(df["uscs"], source)
+    w, temp = _num(df, "moisture_pct"), _num(df, "temperature_C", 20.0)
+    bad = np.isfinite(w) & ((w < 0) | (w > 1000))
+    if bad.any():
+        raise InputError(f"column 'moisture_pct' out of physical range [0, 1000] at rows {_rows(bad)}",
+                         path=source, layer="moisture_pct")
+    grade, slip = _num(df, "slope_pct", 0.0) / 100.0, _num(df, "slip", np.nan)
+    cols = [c for c in PREDICTED_COLUMNS if c != "limiting_factor"] + list(TABLE_COLUMNS)
+    results = {c: np.full(n, np.nan) for c in cols}
+    lf = np.full(n, "", dtype=object)
+    for name in sorted(set(names)):
+        rows = (names == name).to_numpy()
+        vehicle = _vehicle(name, vehicles_dir, source)
+        gear = Gear.from_vehicle(vehicle)
+        s = np.where(np.isfinite(slip[rows]), slip[rows], gear.design_slip)
+        out = evaluate_cells_ci(cls[rows], w[rows], temp[rows], gear, vehicle, grade[rows], options, slip=s)
+        for c in cols:
+            results[c][rows] = out[c]
+        lf[rows] = [codes.LIMITING_FACTORS.get(int(k), "") for k in out["limiting_factor"]]
+    res = df.copy()
+    for c in PREDICTED_COLUMNS:
+        res[c] = lf if c == "limiting_factor" else results[c]
+    for c in TABLE_COLUMNS:
+        res[c] = results[c]
+    return res
