@@ -85,6 +85,29 @@ OUTPUTS = (
 
 
 # --------------------------------------------------------------------------- per-chunk model
+#: Covariates a map provides to extension terms (per cell, or constant over the map).
+MAP_COVARIATES = frozenset({"slip", "slope_pct", "saturation", "moisture_pct", "dry_density_g_cm3",
+                            "temperature_C", "layer_depth_m", "pass_number", "sinkage_ratio"})
+
+
+def map_extensions(options):
+    """Split the model's extensions into those a map can evaluate and those it cannot.
+
+    Catalogue mechanisms are driven by map covariates; an empirical correction against a column
+    a map does not have (e.g. a test rig's ``load_N``) is skipped with a warning and listed in
+    the manifest.
+    """
+    keep, skipped = [], []
+    for e in options.extensions:
+        if e.get("name") == "empirical" and e.get("covariate") not in MAP_COVARIATES:
+            log.warning("extension 'empirical' on '%s' (%s) needs a covariate a map does not have; skipped",
+                        e.get("covariate"), e.get("quantity"))
+            skipped.append({"name": "empirical", "covariate": e.get("covariate"), "quantity": e.get("quantity")})
+        else:
+            keep.append(e)
+    return options.model_copy(update={"extensions": keep}), skipped
+
+
 def _check_range(a, lo, hi, layer, path, what):
     finite = a[np.isfinite(a)]
     if finite.size == 0:
@@ -284,11 +307,12 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
     if run.model.name == CI:
         from .cone_index_model import check_vehicle
         check_vehicle(run.vehicle)        # configuration errors before any chunk is computed
+    model_opts, skipped_ext = map_extensions(run.model)
     timings["setup_s"] = time.perf_counter() - t0
 
     stack = da.map_blocks(
         _model_block, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
-        layers["layer_depth"], grade, db=db, gear=gear, options=run.model, paths=paths, vehicle=run.vehicle,
+        layers["layer_depth"], grade, db=db, gear=gear, options=model_opts, paths=paths, vehicle=run.vehicle,
         dtype=np.float32, new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
     idx = {f: i for i, f in enumerate(BLOCK_FIELDS)}
     specs = output_specs(intermediates, run.model.name)
@@ -343,6 +367,8 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
         timings["cog_s"] = time.perf_counter() - t2
 
         summary = _summary(stats)
+        if skipped_ext:
+            summary["skipped_extensions"] = skipped_ext
         if run.model.name == CI:
             summary.update(_ci_summary(run, stats))
         if run.config.outputs.quicklook:
@@ -422,7 +448,7 @@ def _manifest(run, grid, paths, chunks, specs, summary, timings, scheduler):
         "software": {"ngnrmm_map": __version__, "python": platform.python_version(),
                      "numpy": np.__version__, "dask": dask.__version__, "rasterio": rasterio.__version__,
                      "gdal": rasterio.__gdal_version__, "pyproj": pyproj.__version__, "pandas": ver("pandas")},
-        "run": {"name": run.config.name, "config_file": str(run.path), "scheduler": scheduler, "chunks": chunks,
+        "run": {"name": run.config.name, "config_file": str(run.path.resolve()), "scheduler": scheduler, "chunks": chunks,
                 "model_config": None if run.model_config_path is None else str(run.model_config_path)},
         "config": run.config.model_dump(mode="json", by_alias=True),
         "vehicle": run.vehicle.model_dump(mode="json"),

@@ -31,7 +31,7 @@ PREDICTED_COLUMNS = ("sinkage_m", "motion_resistance_coef", "traction_coef", "dp
                      "max_slope_traction_pct", "max_slope_power_pct", "operating_slip", "speed_kph", "go",
                      "limiting_factor")
 #: Also computed for validate: per-wheel torque (gross thrust x radius) and max slope (min of both).
-EXTRA_COLUMNS = ("torque_Nm", "max_slope_pct")
+EXTRA_COLUMNS = ("torque_Nm", "max_slope_pct", "normal_load_N")
 DEFAULT_DATABASE = Path("configs/st_database.csv")
 DEFAULT_VEHICLES = Path("configs/vehicles")
 
@@ -176,6 +176,7 @@ def evaluate_prepared(prepared: PreparedRows, extensions=()) -> tuple[dict, np.n
             out = evaluate_cells(soil, gear, grade, slip=slip, extensions=extensions, covariates=dict(cov))
         out["torque_Nm"] = out["traction_coef"] * gear.wheel_load * gear.radius
         out["max_slope_pct"] = np.fmin(out["max_slope_traction_pct"], out["max_slope_power_pct"])
+        out["normal_load_N"] = gear.wheel_load * (2.0 * np.asarray(gear.n_axles) if gear.has_powertrain else 1.0)
         for c in results:
             results[c][rows] = np.broadcast_to(out[c], (m,))
         if gear.has_powertrain:

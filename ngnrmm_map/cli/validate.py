@@ -19,22 +19,26 @@ from .common import fail
 @click.option("--database", type=click.Path(dir_okay=False), help="soil database CSV")
 @click.option("--vehicles-dir", type=click.Path(file_okay=False))
 @click.option("--model-config", type=click.Path(dir_okay=False), help="start from this model config")
+@click.option("--steps", default=1, show_default=True, type=click.IntRange(1, 5),
+              help="repeat on what remains after each extension")
 @click.option("--overwrite", is_flag=True)
 def validate(measured, json_out, report_dir, folds, seed, permutations, bootstrap, database, vehicles_dir,
-             model_config, overwrite):
+             model_config, steps, overwrite):
     """Show what the model gets wrong on MEASURED.csv, name the cause, extend the model, measure the gain."""
     try:
         from ..validate import validate_file
 
         r = validate_file(measured, json_out, report_dir, n_folds=folds, seed=seed, database=database,
                           vehicles_dir=vehicles_dir, model_config=model_config, n_perm=permutations,
-                          n_boot=bootstrap, overwrite=overwrite)
+                          n_boot=bootstrap, overwrite=overwrite, steps=steps)
     except NgnrmmError as exc:
         fail(exc)
     f = r["finding"]
     click.echo(f"finding: {f['cause']} ({f['covariate']}): {f['summary']}")
     for q, g in (r.get("gain") or {}).items():
         click.echo(f"  {q}: held-out RMSE {g['rmse_before']:.4g} -> {g['rmse_after']:.4g} ({100 * g['relative_gain']:.1f}%)")
+    for i, st in enumerate(r.get("steps", [])[1:], start=2):
+        click.echo(f"step {i}: {st['finding']['cause']} ({st['finding']['covariate']})")
     click.echo(f"report: {report_dir}/report.md; model config: {r.get('model_config')}")
 
 

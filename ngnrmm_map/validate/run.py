@@ -34,7 +34,13 @@ def _jsonable(o):
 
 
 def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, database=None, vehicles_dir=None,
-                  model_config=None, n_perm=199, n_boot=50, overwrite=False) -> dict:
+                  model_config=None, n_perm=199, n_boot=50, overwrite=False, steps=1) -> dict:
+    """Validate a measurement file; with ``steps`` > 1 each finding's extension is added to the model
+    and the analysis repeats on what remains (stopping at 'none' or 'unexplained').
+
+    The top-level finding, extension and gain are those of the first step; ``steps`` lists all;
+    the extended model config holds every extension found.
+    """
     src = Path(measured_csv)
     if not src.exists():
         raise InputError("file not found", path=src, layer="measurements")
@@ -55,29 +61,49 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
         if not dbp.exists():
             raise InputError("soil database not found (pass --database)", path=dbp, layer="database")
         db = SoilDatabase.from_csv(dbp)
-    result, plot = validate_frame(df, db=db, vehicles_dir=Path(vehicles_dir) if vehicles_dir else Path("configs/vehicles"),
-                                  options=options, n_folds=n_folds, seed=seed, n_perm=n_perm, n_boot=n_boot,
-                                  source=str(src))
+    vdir = Path(vehicles_dir) if vehicles_dir else Path("configs/vehicles")
+    base_options = options
+    step_results, plots = [], []
+    for _ in range(max(1, steps)):
+        r, pl = validate_frame(df, db=db, vehicles_dir=vdir, options=options, n_folds=n_folds, seed=seed,
+                               n_perm=n_perm, n_boot=n_boot, source=str(src))
+        step_results.append(r)
+        plots.append(pl)
+        if r["finding"]["cause"] in ("none", "unexplained"):
+            break
+        options = options.model_copy(update={"extensions": list(options.extensions) + extension_specs(r)})
+    result, plot = dict(step_results[0]), plots[0]
+    if steps > 1:
+        result["steps"] = [{"finding": r["finding"], "extension": r["extension"], "gain": r["gain"],
+                            "quantities": {q: {k: v for k, v in m.items() if k != "top_covariates"}
+                                           for q, m in r["quantities"].items()}} for r in step_results]
+    all_ext = [e for r in step_results for e in extension_specs(r)]
     report_dir.mkdir(parents=True, exist_ok=True)
     tmp = report_dir / f".validate-tmp-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
     try:
         model_cfg = report_dir / "extended_model.yaml"
         result["model_config"] = str(model_cfg)
-        ext = extension_specs(result)
-        extended = options.model_dump(mode="json")
-        extended["extensions"] = list(extended.get("extensions", [])) + _jsonable(ext)
+        extended = base_options.model_dump(mode="json")
+        extended["extensions"] = list(extended.get("extensions", [])) + _jsonable(all_ext)
         header = (f"# Extended model fitted by `ngnrmm-map validate` on {src.name}\n"
                   f"# finding: {result['finding']['cause']} ({result['finding']['covariate']})\n"
                   f"# use: ngnrmm-map run CONFIG --model-config {model_cfg}\n")
         (tmp / "extended_model.yaml").write_text(header + yaml.safe_dump({"model": extended}, sort_keys=False))
         write_report(tmp, result, plot, title=src.name)
+        for i, (r, pl) in enumerate(zip(step_results[1:], plots[1:]), start=2):
+            sub = tmp / f"step{i}"
+            sub.mkdir()
+            write_report(sub, {**r, "model_config": str(model_cfg)}, pl, title=f"{src.name}, step {i}")
         clean = _jsonable(result)
         tmp_json = json_out.with_name(f".{json_out.name}.tmp-{os.getpid()}")
         json_out.parent.mkdir(parents=True, exist_ok=True)
         tmp_json.write_text(json.dumps(clean, indent=2))
         for f in sorted(tmp.iterdir()):
-            os.replace(f, report_dir / f.name)
+            dst = report_dir / f.name
+            if f.is_dir() and dst.exists():
+                shutil.rmtree(dst)
+            os.replace(f, dst)
         os.replace(tmp_json, json_out)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
