@@ -1,0 +1,357 @@
+"""Compare two mapping runs on one grid: GO agreement, speed-made-good difference, where and why.
+
+``compare_runs(A, B, out)`` reads two run output folders (their ``manifest.json``, ``go_nogo.tif``
+and ``speed_made_good_kph.tif``), checks that they share the grid, and writes, atomically (a
+temporary folder inside ``out``, moved into place when complete):
+
+* ``go_agreement.tif`` (uint8): 1 both GO, 2 both NOGO, 3 A-only GO, 4 B-only GO, 255 nodata
+  (either run nodata); the code table in the metadata, as for the run outputs;
+* ``smg_difference_kph.tif`` (float32): speed made good of A minus that of B [km/h], -9999
+  nodata;
+* ``summary.csv``: by USCS class and moisture band (and each alone, and overall), the cell
+  count, the fraction of each agreement class and the mean SMG of A, of B and of A - B;
+* ``quicklook.png`` and ``compare.json`` (the runs, the overall numbers, agreement by slope
+  band, timings).
+
+The class and moisture per cell are re-derived from run A's configuration
+(``manifest["run"]["config_file"]``) through :func:`ngnrmm_map.pipeline.build_inputs`, on the
+same grid; where run B was made from other inputs, ``compare.json`` says so. The rasters are
+read and written strip by strip; no raster is held whole in memory.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import rasterio
+from rasterio.windows import Window
+
+from . import __version__, codes
+from .config import load_run
+from .errors import InputError, OutputExistsError
+from .pipeline import FLOAT_NODATA, OutputSpec, _to_cog, build_inputs, target_grid
+from .terrain import grade_from_dem
+
+#: Agreement codes of ``go_agreement.tif``.
+AGREEMENT = {1: "both_go", 2: "both_nogo", 3: "a_only_go", 4: "b_only_go"}
+AGREEMENT_NODATA = codes.UINT8_NODATA
+#: Moisture bands of the summary [% gravimetric, dry basis]: [lower, upper).
+MOISTURE_BANDS = (0.0, 10.0, 20.0, 30.0, 40.0, 60.0, np.inf)
+#: Slope bands of ``compare.json`` [%]: [lower, upper).
+SLOPE_BANDS = (0.0, 10.0, 20.0, 30.0, 40.0, np.inf)
+
+OUTPUTS = (
+    OutputSpec("go_agreement.tif", "agreement", "uint8", AGREEMENT_NODATA,
+               "GO agreement of run A and run B (1 both GO, 2 both NOGO, 3 A-only GO, 4 B-only GO)", "class",
+               "NEAREST"),
+    OutputSpec("smg_difference_kph.tif", "smg_difference_kph", "float32", FLOAT_NODATA,
+               "speed made good of run A minus run B", "km/h", "AVERAGE"),
+)
+FILES = tuple(o.name for o in OUTPUTS) + ("summary.csv", "compare.json", "quicklook.png")
+
+
+def band_label(i: int, bands=MOISTURE_BANDS) -> str:
+    lo, hi = bands[i], bands[i + 1]
+    return f"{lo:g}-{hi:g}%" if np.isfinite(hi) else f">={lo:g}%"
+
+
+def agreement_codes(go_a, go_b):
+    """Agreement code per cell from two GO arrays (1/0, NaN nodata)."""
+    a, b = np.asarray(go_a, dtype=float), np.asarray(go_b, dtype=float)
+    out = np.full(np.broadcast_shapes(a.shape, b.shape), AGREEMENT_NODATA, np.uint8)
+    valid = np.isfinite(a) & np.isfinite(b)
+    ga, gb = a == 1, b == 1
+    out[valid & ga & gb] = 1
+    out[valid & ~ga & ~gb] = 2
+    out[valid & ga & ~gb] = 3
+    out[valid & ~ga & gb] = 4
+    return out
+
+
+def _read_run(folder: Path, which: str) -> dict:
+    folder = Path(folder)
+    mpath = folder / "manifest.json"
+    if not mpath.exists():
+        raise InputError(f"not a run output folder (no manifest.json) for run {which}", path=folder, layer=which)
+    manifest = json.loads(mpath.read_text())
+    for name in ("go_nogo.tif", "speed_made_good_kph.tif"):
+        if not (folder / name).exists():
+            raise InputError(f"run {which} has no {name}", path=folder / name, layer=which)
+    with rasterio.open(folder / "go_nogo.tif") as ds:
+        grid = (ds.crs, ds.transform, ds.width, ds.height)
+    return {"folder": folder, "manifest": manifest, "grid": grid}
+
+
+def _check_same_grid(a, b):
+    (ca, ta, wa, ha), (cb, tb, wb, hb) = a["grid"], b["grid"]
+    if (wa, ha) != (wb, hb) or not ta.almost_equals(tb) or ca != cb:
+        raise InputError(f"runs are on different grids: A {wa}x{ha} {ca} {tuple(ta)[:6]}, "
+                         f"B {wb}x{hb} {cb} {tuple(tb)[:6]}; compare maps of one grid",
+                         path=b["folder"], layer="grid")
+
+
+def _label(run: dict) -> str:
+    m = run["manifest"]
+    return f"{m.get('model', {}).get('name', 'simple_terramechanics')} / {m.get('vehicle', {}).get('name', '?')}"
+
+
+def _read_masked(ds, win):
+    a = ds.read(1, window=win).astype(np.float64)
+    if ds.nodata is not None:
+        a[a == ds.nodata] = np.nan
+    return a
+
+
+def _tags(spec: OutputSpec, run_a: dict, run_b: dict) -> dict:
+    t = {"units": spec.units, "software": f"ngnrmm-map {__version__}",
+         "run_a": str(run_a["folder"]), "run_b": str(run_b["folder"]),
+         "model_a": run_a["manifest"].get("model", {}).get("name", ""),
+         "model_b": run_b["manifest"].get("model", {}).get("name", ""),
+         "vehicle_a": run_a["manifest"].get("vehicle", {}).get("name", ""),
+         "vehicle_b": run_b["manifest"].get("vehicle", {}).get("name", "")}
+    if spec.field == "agreement":
+        t["code_table"] = json.dumps({**AGREEMENT, AGREEMENT_NODATA: "nodata"})
+        for k, v in AGREEMENT.items():
+            t[f"CODE_{k}"] = v
+        t["CODE_255"] = "nodata"
+    return t
+
+
+def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_rows=512) -> dict:
+    """Compare run A with run B (output folders); write the comparison to ``out_dir``.
+
+    Returns the content of ``compare.json``.
+    """
+    t0 = time.perf_counter()
+    a, b = _read_run(run_a, "A"), _read_run(run_b, "B")
+    _check_same_grid(a, b)
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputExistsError(f"output '{out_dir}' exists and is not a folder")
+    existing = [n for n in FILES if (out_dir / n).exists()]
+    if existing and not overwrite:
+        raise OutputExistsError(f"output folder '{out_dir}' already holds {', '.join(existing)}; "
+                                "pass --overwrite to replace them")
+
+    # Class and moisture per cell from run A's inputs, on the runs' grid.
+    cfg = Path(a["manifest"]["run"]["config_file"])
+    if not cfg.exists():
+        raise InputError("run A's configuration file is needed for the summary by class and moisture "
+                         "and was not found", path=cfg, layer="A")
+    run = load_run(cfg)
+    grid = target_grid(run)
+    if (grid.width, grid.height) != (a["grid"][2], a["grid"][3]) or not grid.transform.almost_equals(a["grid"][1]):
+        raise InputError("run A's configuration no longer gives the grid of its outputs (inputs changed "
+                         "since the run?)", path=cfg, layer="grid")
+    layers, _paths = build_inputs(run, grid, strip_rows)
+    slope_pct = 100.0 * grade_from_dem(layers["dem"], grid)
+    width, height = grid.width, grid.height
+    n_cls = max(codes.DEFAULT_USCS_CODES) + 1
+    n_band = len(MOISTURE_BANDS) - 1
+    # accumulators per (class, band): cell counts per agreement code; SMG sums
+    counts = np.zeros((n_cls, n_band, 5), np.int64)
+    sums = np.zeros((n_cls, n_band, 3))          # SMG A, SMG B, A - B over cells valid in both
+    n_slope = len(SLOPE_BANDS) - 1
+    slope_counts = np.zeros((n_slope, 5), np.int64)
+    slope_sums = np.zeros((n_slope, 3))
+    both_go = np.zeros(2)                        # sum of A - B and count over cells GO in both
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = out_dir / f".ngnrmm-tmp-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
+    try:
+        prof = dict(driver="GTiff", width=width, height=height, count=1, crs=grid.crs, transform=grid.transform,
+                    tiled=True, blockxsize=256, blockysize=256, compress="deflate", BIGTIFF="IF_SAFER")
+        with rasterio.open(a["folder"] / "go_nogo.tif") as ga, rasterio.open(b["folder"] / "go_nogo.tif") as gb, \
+                rasterio.open(a["folder"] / "speed_made_good_kph.tif") as sa, \
+                rasterio.open(b["folder"] / "speed_made_good_kph.tif") as sb, \
+                rasterio.open(tmp / "stage-agree.tif", "w", dtype="uint8", nodata=AGREEMENT_NODATA, **prof) as da_, \
+                rasterio.open(tmp / "stage-diff.tif", "w", dtype="float32", nodata=FLOAT_NODATA, **prof) as dd:
+            for r0 in range(0, height, strip_rows):
+                win = Window(0, r0, width, min(strip_rows, height - r0))
+                go_a, go_b = _read_masked(ga, win), _read_masked(gb, win)
+                smg_a, smg_b = _read_masked(sa, win), _read_masked(sb, win)
+                agree = agreement_codes(go_a, go_b)
+                diff = np.where(agree != AGREEMENT_NODATA, smg_a - smg_b, np.nan)
+                da_.write(agree, 1, window=win)
+                dd.write(np.where(np.isfinite(diff), diff, FLOAT_NODATA).astype(np.float32), 1, window=win)
+                rows = slice(r0, r0 + win.height)
+                cls = np.asarray(layers["uscs"][rows, :].compute()).astype(np.int64)
+                w = np.asarray(layers["moisture"][rows, :].compute(), dtype=float)
+                band = np.clip(np.searchsorted(MOISTURE_BANDS, np.nan_to_num(w, nan=-1.0), side="right") - 1,
+                               0, n_band - 1)
+                ok = (agree != AGREEMENT_NODATA) & np.isfinite(diff) & (cls >= 0) & (cls < n_cls)
+                ci, bi, ag = cls[ok], band[ok], agree[ok].astype(np.int64)
+                np.add.at(counts, (ci, bi, ag), 1)
+                np.add.at(sums, (ci, bi, 0), smg_a[ok])
+                np.add.at(sums, (ci, bi, 1), smg_b[ok])
+                np.add.at(sums, (ci, bi, 2), diff[ok])
+                both_go += (float(diff[ok][ag == 1].sum()), int((ag == 1).sum()))
+                sl = np.asarray(slope_pct[rows, :].compute(), dtype=float)
+                si = np.clip(np.searchsorted(SLOPE_BANDS, np.nan_to_num(sl[ok], nan=0.0), side="right") - 1,
+                             0, n_slope - 1)
+                np.add.at(slope_counts, (si, ag), 1)
+                for q, v in enumerate((smg_a[ok], smg_b[ok], diff[ok])):
+                    np.add.at(slope_sums, (si, q), v)
+            for ds, spec in ((da_, OUTPUTS[0]), (dd, OUTPUTS[1])):
+                ds.set_band_description(1, spec.description)
+                ds.update_tags(**_tags(spec, a, b))
+                ds.update_tags(1, units=spec.units)
+        for stage, spec in (("stage-agree.tif", OUTPUTS[0]), ("stage-diff.tif", OUTPUTS[1])):
+            _to_cog(tmp / stage, tmp / spec.name, spec, grid)
+            (tmp / stage).unlink()
+
+        table = summary_table(counts, sums)
+        table.to_csv(tmp / "summary.csv", index=False)
+        result = _result(a, b, table, run, out_dir)
+        result["mean_smg_kph"]["a_minus_b_where_both_go"] = round(both_go[0] / both_go[1], 4) if both_go[1] else None
+        result["by_slope_band"] = _slope_rows(slope_counts, slope_sums)
+        if quicklook:
+            write_compare_quicklook(tmp, tmp / "quicklook.png", table, _label(a), _label(b))
+        result["outputs"] = [n for n in FILES if (tmp / n).exists() or n == "compare.json"]
+        result["timings_s"] = {"total_s": round(time.perf_counter() - t0, 3)}
+        (tmp / "compare.json").write_text(json.dumps(result, indent=2, default=str))
+        for f in sorted(tmp.iterdir()):
+            os.replace(f, out_dir / f.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return result
+
+
+def summary_table(counts, sums):
+    """The summary rows: each (class, band) with cells, then each class, each band, and overall."""
+    import pandas as pd
+
+    names = codes.DEFAULT_USCS_CODES
+    rows = []
+
+    def row(uscs, band, c, s):
+        n = int(c.sum())
+        if n == 0:
+            return
+        r = {"uscs": uscs, "moisture_band": band, "cells": n}
+        for k, v in AGREEMENT.items():
+            r[f"frac_{v}"] = round(float(c[k]) / n, 5)
+        r["agreement"] = round(float(c[1] + c[2]) / n, 5)
+        r["mean_smg_a_kph"], r["mean_smg_b_kph"], r["mean_smg_diff_kph"] = (round(float(x) / n, 4) for x in s)
+        rows.append(r)
+
+    for k in sorted(names):
+        for j in range(len(MOISTURE_BANDS) - 1):
+            row(names[k], band_label(j), counts[k, j], sums[k, j])
+    for k in sorted(names):
+        row(names[k], "all", counts[k].sum(axis=0), sums[k].sum(axis=0))
+    for j in range(len(MOISTURE_BANDS) - 1):
+        row("all", band_label(j), counts[:, j].sum(axis=0), sums[:, j].sum(axis=0))
+    row("all", "all", counts.sum(axis=(0, 1)), sums.sum(axis=(0, 1)))
+    cols = ["uscs", "moisture_band", "cells"] + [f"frac_{v}" for v in AGREEMENT.values()] + \
+        ["agreement", "mean_smg_a_kph", "mean_smg_b_kph", "mean_smg_diff_kph"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def _slope_rows(counts, sums) -> list:
+    rows = []
+    for j in range(len(SLOPE_BANDS) - 1):
+        n = int(counts[j].sum())
+        if n == 0:
+            continue
+        r = {"slope_band": band_label(j, SLOPE_BANDS), "cells": n}
+        r.update({v: round(float(counts[j, k]) / n, 5) for k, v in AGREEMENT.items()})
+        r["agreement"] = round(float(counts[j, 1] + counts[j, 2]) / n, 5)
+        r["mean_smg_diff_kph"] = round(float(sums[j, 2]) / n, 4)
+        rows.append(r)
+    return rows
+
+
+def _result(a, b, table, run, out_dir) -> dict:
+    overall = table[(table.uscs == "all") & (table.moisture_band == "all")]
+    total = overall.iloc[0].to_dict() if len(overall) else {}
+
+    def run_info(r):
+        m = r["manifest"]
+        s = m.get("summary", {})
+        return {"folder": str(r["folder"]), "model": m.get("model", {}).get("name", "simple_terramechanics"),
+                "vehicle": m.get("vehicle", {}).get("name"), "config_file": m.get("run", {}).get("config_file"),
+                "go_fraction": s.get("go_fraction"), "valid_cells": s.get("valid_cells"),
+                "go_50_passes_fraction": s.get("go_50_passes_fraction"),
+                "cone_index_vehicle": s.get("cone_index_vehicle")}
+
+    ia, ib = a["manifest"].get("inputs", {}), b["manifest"].get("inputs", {})
+    differ = sorted(k for k in set(ia) | set(ib) if k not in ("vehicle", "database")
+                    and (ia.get(k) or {}).get("path") != (ib.get(k) or {}).get("path"))
+    return {
+        "software": {"ngnrmm_map": __version__},
+        "run_a": run_info(a), "run_b": run_info(b),
+        "cells_compared": int(total.get("cells", 0)),
+        "agreement": {v: total.get(f"frac_{v}") for v in AGREEMENT.values()} | {"agreement": total.get("agreement")},
+        "go_fraction_a": _go_fraction(total, "a"), "go_fraction_b": _go_fraction(total, "b"),
+        "mean_smg_kph": {"a": total.get("mean_smg_a_kph"), "b": total.get("mean_smg_b_kph"),
+                         "a_minus_b": total.get("mean_smg_diff_kph")},
+        "agreement_codes": {**AGREEMENT, AGREEMENT_NODATA: "nodata"},
+        "moisture_bands_pct": [band_label(j) for j in range(len(MOISTURE_BANDS) - 1)],
+        "class_and_moisture_from": str(run.path),
+        "inputs_differ": differ,
+        "out_dir": str(out_dir),
+    }
+
+
+def _go_fraction(total, which):
+    if not total:
+        return None
+    own = "frac_a_only_go" if which == "a" else "frac_b_only_go"
+    return round(total["frac_both_go"] + total[own], 5)
+
+
+def write_compare_quicklook(folder: Path, png: Path, table, label_a: str, label_b: str):
+    """Agreement map, SMG difference map and agreement by class (bar chart)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    from .quicklook import _read_small
+
+    agree, bnds = _read_small(folder / "go_agreement.tif")
+    diff, _ = _read_small(folder / "smg_difference_kph.tif")
+    ext = (bnds.left, bnds.right, bnds.bottom, bnds.top)
+    colours = ["#1a9641", "#7f7f7f", "#2b83ba", "#d7191c"]
+    labels = ["both GO", "both NOGO", "A-only GO", "B-only GO"]
+    fig, axes = plt.subplots(1, 3, figsize=(18, 5.4), constrained_layout=True)
+    cmap = ListedColormap(colours)
+    im = axes[0].imshow(agree, cmap=cmap, norm=BoundaryNorm([0.5, 1.5, 2.5, 3.5, 4.5], 4), extent=ext,
+                        interpolation="nearest")
+    cb = fig.colorbar(im, ax=axes[0], ticks=[1, 2, 3, 4], shrink=0.8)
+    cb.ax.set_yticklabels(labels)
+    tot = table[(table.uscs == "all") & (table.moisture_band == "all")]
+    agr = float(tot["agreement"].iloc[0]) if len(tot) else float("nan")
+    axes[0].set_title(f"GO agreement ({100 * agr:.1f}% agree)")
+    lim = float(np.ma.max(np.ma.abs(diff))) if diff.count() else 1.0
+    im = axes[1].imshow(diff, cmap="RdBu", vmin=-max(lim, 1e-6), vmax=max(lim, 1e-6), extent=ext,
+                        interpolation="nearest")
+    fig.colorbar(im, ax=axes[1], label="km/h", shrink=0.8)
+    axes[1].set_title("speed made good, A - B")
+    for ax in axes[:2]:
+        ax.set_xlabel("easting [m]")
+        ax.ticklabel_format(style="plain")
+        ax.tick_params(labelsize=7)
+    axes[0].set_ylabel("northing [m]")
+    by_class = table[(table.moisture_band == "all") & (table.uscs != "all")]
+    x = np.arange(len(by_class))
+    bottom = np.zeros(len(by_class))
+    for v, c, lab in zip(AGREEMENT.values(), colours, labels):
+        vals = by_class[f"frac_{v}"].to_numpy()
+        axes[2].bar(x, vals, bottom=bottom, color=c, label=lab)
+        bottom += vals
+    axes[2].set_xticks(x, by_class["uscs"].tolist(), rotation=60, fontsize=8)
+    axes[2].set_ylabel("fraction of the class's cells")
+    axes[2].set_title("agreement by soil class")
+    axes[2].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.suptitle(f"A: {label_a}    B: {label_b}")
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
