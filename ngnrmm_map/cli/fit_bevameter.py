@@ -1,0 +1,70 @@
+"""``ngnrmm-map fit-bevameter``."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import NgnrmmError
+from .common import fail as _fail
+
+
+@click.command("fit-bevameter")
+@click.argument("plates", type=click.Path(dir_okay=False))
+@click.option("--shear", "shear", type=click.Path(dir_okay=False),
+              help="shear-ring table: run, normal_pressure_kPa, shear_displacement_m, shear_stress_kPa")
+@click.option("--json", "json_out", required=True, type=click.Path(dir_okay=False), help="results JSON")
+@click.option("--db-rows", "db_rows", type=click.Path(dir_okay=False),
+              help="write a soil-database row (configs/st_database.csv schema) to this CSV")
+@click.option("--pmax", "pmax_kPa", type=click.FloatRange(min=0, min_open=True),
+              help="fit only pressures up to this [kPa] (the application's pressure range)")
+@click.option("--fluff", type=click.Choice(["auto", "fit", "none"]), default="auto", show_default=True,
+              help="sinkage offset before the soil carries load (regime A)")
+@click.option("--bootstrap", "n_boot", type=click.IntRange(0, 100000), default=2000, show_default=True,
+              help="bootstrap resamples over runs (0: none)")
+@click.option("--seed", type=int, default=0, show_default=True, help="bootstrap seed")
+@click.option("--shear-ring", type=click.Choice(["grouser", "rubber"]), default="grouser", show_default=True,
+              help="grouser ring -> soil-soil (c_ss...), rubber ring -> rubber-soil (c_rs...)")
+@click.option("--uscs", help="USCS class of the tested soil (for --db-rows)")
+@click.option("--moisture-pct", type=float, help="gravimetric moisture of the tested soil [%] (for --db-rows)")
+@click.option("--dry-density", type=float, help="dry density of the tested soil [g/cm3] (for --db-rows)")
+@click.option("--source", help="source text of the row (default: the command and file names)")
+@click.option("--test-set", help="test-set text of the row (default: the plate file's name)")
+@click.option("--database", type=click.Path(dir_okay=False),
+              help="soil database for class constants and borrowed fields (default: configs/st_database.csv)")
+@click.option("--overwrite", is_flag=True, help="replace existing output files")
+def fit_bevameter(plates, shear, json_out, db_rows, pmax_kPa, fluff, n_boot, seed, shear_ring, uscs,
+                  moisture_pct, dry_density, source, test_set, database, overwrite):
+    """Reduce bevameter plate (and shear-ring) tests in PLATES.csv to ST parameters.
+
+    PLATES.csv is a long table: run, plate_diameter_m (or plate_width_m [, plate_length_m]),
+    sinkage_m, pressure_kPa. Writes Bernstein k, n per run, Bekker kc, kphi, Reece k'c, k'phi and
+    Wong's equivalent k over plate sizes, spreads and confidence intervals to OUT.json.
+    """
+    try:
+        from ..identify import _check_out, fit_bevameter_files, write_csv_atomic, write_json_atomic
+
+        _check_out(json_out, overwrite)
+        if db_rows:
+            _check_out(db_rows, overwrite)
+        res, frame, warnings = fit_bevameter_files(
+            plates, shear, fluff=fluff, pmax_kPa=pmax_kPa, n_boot=n_boot, seed=seed, shear_ring=shear_ring,
+            db_rows=bool(db_rows), uscs=uscs, moisture_pct=moisture_pct, dry_density=dry_density,
+            source=source, test_set=test_set, database=database)
+        if frame is not None:
+            write_csv_atomic(db_rows, frame, overwrite=True)
+        write_json_atomic(json_out, res, overwrite=True)
+    except NgnrmmError as exc:
+        _fail(exc)
+    for w in warnings:
+        click.echo(f"warning: {w}", err=True)
+    b = res["bekker"]
+    click.echo(f"{len(res['runs'])} runs, {len(res['sizes'])} plate sizes: Bekker n {b['n']:.3f}, "
+               f"kc {b['kc_kN_m_n1']:.4g} kN/m^(n+1), kphi {b['kphi_kN_m_n2']:.4g} kN/m^(n+2), "
+               f"RMSE {b['rmse_kPa']:.3g} kPa; pmax {res['pmax_kPa']:.4g} kPa")
+    if "shear" in res:
+        s = res["shear"]
+        click.echo(f"shear: c {s['c_kPa']:.3g} kPa, phi {s['phi_deg']:.3g} deg, K {s['K_m']:.3g} m")
+    click.echo(f"-> {json_out}" + (f", {db_rows}" if db_rows else ""))
+
+
+command = fit_bevameter

@@ -1,0 +1,648 @@
+"""Parameter identification: turn test data into soil-database rows with their variance.
+
+Two routes, as in the seeds (McCullough et al.):
+
+- :mod:`.bevameter`: plate pressure-sinkage and shear-ring curves -> Bernstein k, n per run;
+  Bekker kc, kphi, Reece k'c, k'phi and Wong's equivalent k over plate sizes; Mohr-Coulomb c,
+  phi and Janosi-Hanamoto K (``ngnrmm-map fit-bevameter``);
+- :mod:`.vehicle_sensor`: the vehicle as a sensor, Bernstein n and k from rut depth and motion
+  resistance (measured directly, by coast-down, or from wheel power / torque)
+  (``ngnrmm-map identify``).
+
+This module holds the file-level functions the commands call (:func:`fit_bevameter_files`,
+:func:`identify_file`), the soil-database row builder (:func:`database_rows_frame`) and atomic
+writers. The schema of the rows is that of ``configs/st_database.csv`` (docs/st_database.md);
+how each field is filled is in docs/identification.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import pandas as pd
+
+from ..codes import CLASS_INDEX, USCS_CLASSES, canonical_class
+from ..errors import DatabaseError, InputError, OutputExistsError
+from ..soil.database import REQUIRED_COLUMNS, TEXT_COLUMNS, SoilDatabase
+from ..soil.state import degree_of_saturation
+from .bevameter import FitError, reduce_plate_table, reduce_shear_table
+from .vehicle_sensor import (ASSUMPTIONS, RunningGear, identify, mu_soil_coast_down, mu_soil_from_power,
+                             mu_vehicle_coast_down, sample_normal)
+
+__all__ = ["FitError", "fit_bevameter_files", "identify_file", "identify_frame", "database_rows_frame",
+           "soil_state", "write_json_atomic", "write_csv_atomic", "default_database_path", "resolve_vehicle"]
+
+_REPO = Path(__file__).resolve().parents[2]
+
+
+# =========================================================================== paths and writers
+def default_database_path() -> Path:
+    """``configs/st_database.csv`` in the working folder if there, else in this repository."""
+    p = Path("configs/st_database.csv")
+    return p if p.exists() else _REPO / "configs" / "st_database.csv"
+
+
+def resolve_vehicle(name_or_path) -> Path:
+    """A vehicle YAML: a path, or a name in ``configs/vehicles`` (working folder, then repository)."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    for d in (Path("configs/vehicles"), _REPO / "configs" / "vehicles"):
+        q = d / f"{name_or_path}.yaml"
+        if q.is_file():
+            return q
+    d = _REPO / "configs" / "vehicles"
+    known = sorted(q.stem for q in d.glob("*.yaml")) if d.is_dir() else []
+    raise InputError(f"unknown vehicle '{name_or_path}' (known: {', '.join(known) or 'none'})",
+                     path=name_or_path, layer="vehicle")
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (float, np.floating)):
+        f = float(o)
+        return f if math.isfinite(f) else None
+    if isinstance(o, np.bool_):
+        return bool(o)
+    return o
+
+
+def _check_out(path, overwrite):
+    p = Path(path)
+    if p.exists() and not overwrite:
+        raise OutputExistsError(f"output '{p}' exists; pass --overwrite to replace it")
+    return p
+
+
+def _atomic_write_text(path: Path, text: str):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_json_atomic(path, obj, overwrite: bool = True) -> Path:
+    """Write ``obj`` as JSON (NaN/inf as null) via a temporary file and os.replace."""
+    p = _check_out(path, overwrite)
+    _atomic_write_text(p, json.dumps(_jsonable(obj), indent=2) + "\n")
+    return p
+
+
+def write_csv_atomic(path, frame: pd.DataFrame, overwrite: bool = True) -> Path:
+    """Write a frame as CSV (floats to 10 significant digits) via a temporary file and os.replace."""
+    p = _check_out(path, overwrite)
+    _atomic_write_text(p, frame.to_csv(index=False, float_format="%.10g", lineterminator="\n"))
+    return p
+
+
+def _read_csv(path, what) -> pd.DataFrame:
+    p = Path(path)
+    if not p.is_file():
+        raise FitError(f"{what} file not found", path=p)
+    try:
+        return pd.read_csv(p)
+    except Exception as exc:  # noqa: BLE001 - pandas raises many types
+        raise FitError(f"cannot be read as CSV ({exc})", path=p) from None
+
+
+# =========================================================================== database rows
+#: Fields of a row that the identification commands do not measure, grouped as they are borrowed.
+_BORROW_GROUPS = {
+    "soil-soil shear": ("c_ss_kPa", "phi_ss_deg", "K_ss_m", "c_ss_std_kPa", "phi_ss_std_deg", "K_ss_std_m"),
+    "rubber-soil shear": ("c_rs_kPa", "phi_rs_deg", "K_rs_m", "c_rs_std_kPa", "phi_rs_std_deg", "K_rs_std_m"),
+    "second layer": ("n2", "kc2_kN_m_n1", "kphi2_kN_m_n2", "pmax2_kPa"),
+    "unload/reload": ("K0_kN_m3", "Au_kN_m4"),
+    "cone index": ("ci_0_15_kPa", "ci_15_30_kPa"),
+}
+
+
+def soil_state(uscs: str, moisture_pct: float, dry_density_g_cm3: float, db: SoilDatabase) -> dict:
+    """Class code, class constants and degree of saturation S of a tested soil.
+
+    S = w Gs / e with e = Gs / rho_d - 1 at the test's own dry density and the class's Gs from
+    the database (:func:`ngnrmm_map.soil.state.degree_of_saturation`), clipped to [0, 1].
+    """
+    cls = canonical_class(uscs) if uscs is not None else None
+    if cls not in USCS_CLASSES:
+        raise FitError(f"unknown USCS soil class {uscs!r} (valid: {' '.join(USCS_CLASSES)})", column="uscs")
+    if not (moisture_pct is not None and np.isfinite(moisture_pct) and moisture_pct >= 0):
+        raise FitError(f"moisture must be a number >= 0 %, got {moisture_pct!r}", column="moisture_pct")
+    if not (dry_density_g_cm3 is not None and np.isfinite(dry_density_g_cm3) and dry_density_g_cm3 > 0):
+        raise FitError(f"dry density must be a number > 0 g/cm3, got {dry_density_g_cm3!r}",
+                       column="dry_density_g_cm3")
+    code = CLASS_INDEX[cls]
+    const = {k: float(v[0]) for k, v in db.class_constants(np.array([code])).items()}
+    gs = const["specific_gravity"]
+    if not dry_density_g_cm3 < gs:
+        raise FitError(f"dry density {dry_density_g_cm3} g/cm3 is not below the class's specific "
+                       f"gravity {gs} (no voids)", column="dry_density_g_cm3")
+    s_raw = float(degree_of_saturation(moisture_pct, dry_density_g_cm3, gs))
+    return {"uscs": cls, "code": code, "S": min(max(s_raw, 0.0), 1.0), "S_unclipped": s_raw, **const}
+
+
+def _nearest_row(db: SoilDatabase, cls: str, S: float) -> pd.Series:
+    rows = db.rows(cls)
+    i = int(np.argmin(np.abs(rows["state_saturation"].to_numpy() - S)))
+    return rows.iloc[i]
+
+
+def _fmt(v):
+    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+
+
+def build_database_row(*, state: dict, db: SoilDatabase, values: dict, method: str, source: str,
+                       test_set: str, n_sets, notes: list) -> tuple[dict, list]:
+    """One soil-database row (all REQUIRED_COLUMNS) and a list of warnings.
+
+    ``values`` holds the identified fields (at least n, kc_kN_m_n1, kphi_kN_m_n2; optionally
+    their stds, pmax_kPa and shear columns). Every other parameter field is taken from the
+    database row of the same class nearest in S and named in ``borrowed_from``; ``status`` is
+    ``measured`` (the p-z law is measured), ``class_assignment`` ``stated`` (the user gives the
+    class), ``inference_rule`` names the identification method and the borrowing rule.
+    """
+    cls, S = state["uscs"], state["S"]
+    near = _nearest_row(db, cls, S)
+    row = {c: "" for c in REQUIRED_COLUMNS}
+    row.update({"uscs": cls, "state_saturation": S, "moisture_pct_ref": values.pop("_moisture_pct"),
+                "dry_density_ref_g_cm3": state["dry_density_ref_g_cm3"],
+                "specific_gravity": state["specific_gravity"], "e_min": state["e_min"], "e_max": state["e_max"]})
+    for k, v in values.items():
+        row[k] = v
+    borrowed, rules = [], [f"ID1 {method}"]
+    near_desc = f"{cls} row S={float(near['state_saturation']):.3f} ({near['test_set'] or near['source']})"
+    for group, cols in _BORROW_GROUPS.items():
+        if all(c in values for c in cols if "std" not in c):
+            continue   # identified here: its stds are the identified ones (blank if not measured)
+        taken = [c for c in cols if c not in values and str(near[c]) not in ("", "nan")]
+        for c in cols:
+            if c not in values:
+                row[c] = near[c]
+        if taken:
+            borrowed.append(f"{group} ({', '.join(taken)}): {near_desc} of {db.path.name}")
+    if borrowed:
+        rules.append("ID2 fields not identified by this test are borrowed from the database row of the "
+                     "same class nearest in saturation (values and stds as they are there)")
+    row["borrowed_from"] = " | ".join(borrowed)
+    row["inference_rule"] = "; ".join(rules)
+    row["n_sets"] = n_sets
+    row["status"] = "measured"
+    row["class_assignment"] = "stated"
+    row["source"] = source
+    row["test_set"] = test_set
+    note = [f"S {S:.4f} from moisture {row['moisture_pct_ref']:.4g} % at the test's dry density "
+            f"{state['test_dry_density_g_cm3']:.4g} g/cm3 with Gs {state['specific_gravity']:.3g} "
+            f"(class reference density {state['dry_density_ref_g_cm3']:.4g} g/cm3)"]
+    if state["S_unclipped"] != S:
+        note.append(f"FLAG S clipped to {S:.3f} from {state['S_unclipped']:.3f}")
+    row["notes"] = " | ".join(note + list(notes))
+    warnings = []
+    same = np.abs(db.rows(cls)["state_saturation"].to_numpy() - S) <= 1e-9
+    if same.any():
+        warnings.append(f"the database already has a {cls} row at S = {S:.6g}; appending this row "
+                        "would be rejected (two rows of a class at one saturation): remove or replace "
+                        "that row first")
+    return {k: _fmt(v) for k, v in row.items()}, warnings
+
+
+def database_rows_frame(rows: list, db: SoilDatabase) -> pd.DataFrame:
+    """Rows as a frame in the schema's column order, checked by appending them to a copy of
+    ``db`` (any same-class, same-saturation row of ``db`` left out) and loading it with
+    :meth:`SoilDatabase.from_csv`.
+
+    Raises
+    ------
+    FitError if the appended database would not load (the loader's message is kept).
+    """
+    frame = pd.DataFrame(rows, columns=list(REQUIRED_COLUMNS))
+    base = pd.read_csv(db.path, dtype=str, keep_default_na=False, na_filter=False)
+    keep = np.ones(len(base), dtype=bool)
+    for r in rows:
+        s = pd.to_numeric(base["state_saturation"], errors="coerce").to_numpy()
+        keep &= ~((base["uscs"].to_numpy() == r["uscs"]) & (np.abs(s - float(r["state_saturation"])) <= 1e-9))
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d) / "st_database_check.csv"
+        text = base[keep].to_csv(index=False, lineterminator="\n")
+        text += frame.to_csv(index=False, header=False, float_format="%.10g", lineterminator="\n")
+        tmp.write_text(text)
+        try:
+            SoilDatabase.from_csv(tmp)
+        except DatabaseError as exc:
+            raise FitError(f"the identified row(s) would not load into the soil database: {exc}") from None
+    return frame
+
+
+def _load_db(database) -> SoilDatabase:
+    p = Path(database) if database else default_database_path()
+    if not p.is_file():
+        raise FitError("soil database not found (pass --database)", path=p)
+    return SoilDatabase.from_csv(p)
+
+
+def _state_from(uscs, moisture_pct, dry_density, db, what):
+    missing = [n for n, v in (("--uscs", uscs), ("--moisture-pct", moisture_pct), ("--dry-density", dry_density))
+               if v is None]
+    if missing:
+        raise FitError(f"database rows need the soil's class and state: give {', '.join(missing)}"
+                       f" ({what})")
+    st = soil_state(uscs, float(moisture_pct), float(dry_density), db)
+    st["test_dry_density_g_cm3"] = float(dry_density)
+    st["moisture_pct"] = float(moisture_pct)
+    return st
+
+
+# =========================================================================== fit-bevameter
+def fit_bevameter_files(plates, shear=None, *, fluff="auto", pmax_kPa=None, n_boot=2000, seed=0,
+                        shear_ring="grouser", db_rows=False, uscs=None, moisture_pct=None,
+                        dry_density=None, source=None, test_set=None, database=None):
+    """Reduce a plate table (and optionally a shear table) to parameters.
+
+    Returns (result dict for OUT.json, rows frame or None, warnings). See
+    :func:`ngnrmm_map.identify.bevameter.reduce_plate_table` for the plate table and
+    :func:`~ngnrmm_map.identify.bevameter.reduce_shear_table` for the shear table.
+    """
+    plates = Path(plates)
+    res = reduce_plate_table(_read_csv(plates, "plate"), source=plates, fluff=fluff, pmax_kPa=pmax_kPa,
+                             n_boot=n_boot, seed=seed)
+    res = {"input": {"plates": str(plates), "shear": str(shear) if shear else None}, **res}
+    if shear:
+        shear = Path(shear)
+        res["shear"] = reduce_shear_table(_read_csv(shear, "shear"), source=shear)
+        res["shear"]["ring"] = shear_ring
+    warnings = []
+    frame = None
+    if db_rows:
+        db = _load_db(database)
+        st = _state_from(uscs, moisture_pct, dry_density, db, "fit-bevameter")
+        bek, keq, boot = res["bekker"], res["wong_keq"], res.get("bootstrap", {})
+        notes = []
+        values = {"_moisture_pct": st["moisture_pct"], "n": bek["n"]}
+        if bek["kc_kN_m_n1"] >= 0 and bek["kphi_kN_m_n2"] >= 0:
+            values.update({"kc_kN_m_n1": bek["kc_kN_m_n1"], "kphi_kN_m_n2": bek["kphi_kN_m_n2"]})
+            if boot:
+                values.update({"n_std": boot["n"]["std"], "kc_std_kN_m_n1": boot["kc_kN_m_n1"]["std"],
+                               "kphi_std_kN_m_n2": boot["kphi_kN_m_n2"]["std"]})
+            method = ("fit-bevameter: Bekker n, kc, kphi by Wong's weighted least squares over "
+                      f"{len(res['sizes'])} plate sizes; std = bootstrap over runs (moduli as z_ref "
+                      "equivalents, z_ref 0.05 m); pmax = largest fitted pressure")
+        else:
+            values.update({"kc_kN_m_n1": 0.0, "kphi_kN_m_n2": keq["keq_kN_m_n2"]})
+            if boot:
+                values.update({"n_std": boot["n"]["std"], "kphi_std_kN_m_n2": boot["keq_kN_m_n2"]["std"]})
+            method = ("fit-bevameter: two-plate Bekker fit gave a negative modulus (kc "
+                      f"{bek['kc_kN_m_n1']:.4g}, kphi {bek['kphi_kN_m_n2']:.4g}), so Wong's equivalent k "
+                      "is used (n common, kc = 0, kphi = k_eq; as R04 of docs/st_database.md); std = "
+                      "bootstrap over runs; pmax = largest fitted pressure")
+            notes.append(f"Bekker two-plate fit negative: kc {bek['kc_kN_m_n1']:.4g} kN/m^(n+1), "
+                         f"kphi {bek['kphi_kN_m_n2']:.4g} kN/m^(n+2); row uses k_eq")
+        values["pmax_kPa"] = res["pmax_kPa"]
+        if "shear" in res:
+            sh = res["shear"]
+            tag = "ss" if shear_ring == "grouser" else "rs"
+            c = sh["c_kPa"]
+            if c < 0:
+                notes.append(f"FLAG Mohr-Coulomb intercept {c:.3g} kPa clipped to 0")
+                c = 0.0
+            values.update({f"c_{tag}_kPa": c, f"phi_{tag}_deg": sh["phi_deg"], f"K_{tag}_m": sh["K_m"]})
+            if sh.get("K_std_m") is not None:
+                values[f"K_{tag}_std_m"] = sh["K_std_m"]
+            method += (f"; {'soil-soil (grouser ring)' if tag == 'ss' else 'rubber-soil (rubber ring)'} "
+                       "c, phi = Mohr-Coulomb envelope of the peaks, K = mean Janosi-Hanamoto K over runs")
+        if res["inflection"]["runs_detected"]:
+            notes.append("FLAG p-z inflection in run(s) " + ", ".join(res["inflection"]["runs_detected"])
+                         + ": the law spans two regimes (see the fit's JSON)")
+        if res["fluff"]["runs_with_offset"]:
+            notes.append(f"fluff offset subtracted in {res['fluff']['runs_with_offset']} run(s)")
+        row, warnings = build_database_row(
+            state=st, db=db, values=values, method=method,
+            source=source or f"fit-bevameter: {plates.name}" + (f", {Path(shear).name}" if shear else ""),
+            test_set=test_set or plates.stem, n_sets=len(res["runs"]), notes=notes)
+        frame = database_rows_frame([row], db)
+        res["database_row"] = row
+    return res, frame, warnings
+
+
+# =========================================================================== identify
+MU_SOURCES = (
+    ("mr_coef", ("mr_coef",)),
+    ("wheel_power", ("wheel_power_W", "ground_speed_mps")),
+    ("wheel_torque", ("wheel_torque_Nm", "wheel_speed_rad_s", "ground_speed_mps")),
+    ("coast_down", ("coast_initial_speed_mps", "coast_distance_m")),
+)
+GEAR_COLUMNS = ("vehicle_weight_N", "n_axles", "wheel_radius_m", "wheel_width_m", "tire_deflection_m")
+SUMMARY_COLUMNS = ("mr_coef_mean", "mr_coef_std", "rut_depth_mean_m")
+
+
+def _num_col(df, col, source):
+    v = pd.to_numeric(df[col], errors="coerce")
+    bad = v.isna() & df[col].notna()
+    if bad.any():
+        i = int(np.flatnonzero(bad.to_numpy())[0])
+        raise FitError(f"not a number in data row {i + 1}: {df[col].iloc[i]!r}", path=source, column=col)
+    return v.to_numpy(dtype=float)
+
+
+def _gear(df, source, vehicle, overrides):
+    """RunningGear per row: table columns, else the vehicle config; then the overrides."""
+    veh = None
+    if vehicle is not None:
+        from ..config import load_vehicle
+
+        veh = load_vehicle(resolve_vehicle(vehicle))
+    have = [c for c in GEAR_COLUMNS if c in df.columns]
+    vals = {}
+    if veh is not None:
+        vals = {"weight_N": veh.weight_N, "n_axles": veh.n_axles, "radius_m": veh.wheel.radius_m,
+                "width_m": veh.wheel.width_m, "deflection_m": veh.wheel.tire_deflection_m}
+    names = dict(zip(GEAR_COLUMNS, ("weight_N", "n_axles", "radius_m", "width_m", "deflection_m")))
+    for c in have:
+        v = _num_col(df, c, source)
+        if np.isnan(v).any():
+            if veh is None:
+                raise FitError("blank value and no --vehicle to fall back on", path=source, column=c)
+            v = np.where(np.isnan(v), vals[names[c]], v)
+        vals[names[c]] = v
+    for k, v in (overrides or {}).items():
+        if v is not None:
+            vals[k] = float(v)
+    missing = [c for c in GEAR_COLUMNS if names[c] not in vals]
+    if missing:
+        raise FitError("the vehicle is not given: pass --vehicle (a config name or YAML) or give the "
+                       f"columns {', '.join(GEAR_COLUMNS)}", path=source, column=missing[0])
+    for key in ("weight_N", "n_axles", "radius_m", "width_m"):
+        if not np.all(np.asarray(vals[key]) > 0):
+            raise FitError(f"vehicle {key} must be > 0", path=source)
+    if not np.all(np.asarray(vals["deflection_m"]) >= 0):
+        raise FitError("tire deflection must be >= 0 m", path=source, column="tire_deflection_m")
+    return RunningGear(**vals), veh
+
+
+def _mu_vehicle(df, source, mu_vehicle_opt, veh, pavement):
+    if mu_vehicle_opt is not None:
+        return float(mu_vehicle_opt), "option --mu-vehicle"
+    if "mu_vehicle" in df.columns:
+        v = _num_col(df, "mu_vehicle", source)
+        if np.isfinite(v).all():
+            return v, "column mu_vehicle"
+    if pavement.any():
+        for c in ("coast_initial_speed_mps", "coast_distance_m"):
+            if c not in df.columns:
+                raise FitError("pavement rows need coast-down columns", path=source, column=c)
+        v0 = _num_col(df, "coast_initial_speed_mps", source)[pavement]
+        d = _num_col(df, "coast_distance_m", source)[pavement]
+        m = mu_vehicle_coast_down(v0, d)
+        return float(np.mean(m)), f"pavement coast-down rows (n = {int(pavement.sum())}, mean V^2/(2 g d))"
+    if veh is not None:
+        return float(veh.vehicle_resistance_coef), f"vehicle config {veh.name} (vehicle_resistance_coef)"
+    raise FitError("coast-down rows need mu_vehicle: pavement coast-down rows (surface = pavement), "
+                   "a mu_vehicle column, --mu-vehicle or --vehicle", path=source, column="mu_vehicle")
+
+
+def _mu_per_row(df, source, gear, mu_vehicle_opt, veh, pavement):
+    n = len(df)
+    mu = np.full(n, np.nan)
+    how = np.full(n, "", dtype=object)
+    info = {}
+    W = np.broadcast_to(np.asarray(gear.weight_N, dtype=float), (n,))
+    for name, cols in MU_SOURCES:
+        if not all(c in df.columns for c in cols):
+            continue
+        vals = [_num_col(df, c, source) for c in cols]
+        if name == "mr_coef":
+            m = vals[0]
+        elif name == "wheel_power":
+            m = mu_soil_from_power(vals[0], W, vals[1])
+        elif name == "wheel_torque":
+            m = mu_soil_from_power(vals[0] * vals[1], W, vals[2])
+        else:
+            need = np.isnan(mu) & np.isfinite(vals[0]) & np.isfinite(vals[1]) & ~pavement
+            if not need.any():
+                continue
+            mv, mv_src = _mu_vehicle(df, source, mu_vehicle_opt, veh, pavement)
+            m = mu_soil_coast_down(vals[0], vals[1], mv)
+            info["mu_vehicle"] = {"value": float(np.mean(mv)), "from": mv_src}
+        take = np.isnan(mu) & np.isfinite(m)
+        mu[take] = m[take]
+        how[take] = name
+    soil = ~pavement
+    lacking = soil & np.isnan(mu)
+    if lacking.any():
+        i = int(np.flatnonzero(lacking)[0])
+        raise FitError(f"data row {i + 1} has no motion resistance: give mr_coef, or wheel_power_W + "
+                       "ground_speed_mps, or wheel_torque_Nm + wheel_speed_rad_s + ground_speed_mps, or "
+                       "coast_initial_speed_mps + coast_distance_m", path=source, column="mr_coef")
+    info["mu_sources"] = {k: int((how[soil] == k).sum()) for k, _ in MU_SOURCES if (how[soil] == k).any()}
+    return mu, info
+
+
+def _group_keys(df, form):
+    for c in ("test_set", "group"):
+        if c in df.columns:
+            return c, df[c].astype(str).to_numpy()
+    if form == "summary" and "run" in df.columns:
+        return "run", df["run"].astype(str).to_numpy()
+    return None, np.full(len(df), "all", dtype=object)
+
+
+def identify_frame(df: pd.DataFrame, *, source=None, vehicle=None, gear_overrides=None, mu_vehicle=None,
+                   contact_length_at="mean", n_samples=20000, seed=0, group=None) -> tuple[dict, dict]:
+    """Vehicle-as-a-sensor identification on a table. Returns (result dict, per-group data).
+
+    Two table forms:
+
+    - samples: one row per sample (a path segment or a run): ``run``, ``rut_depth_m`` and a
+      motion-resistance source (``mr_coef``; ``wheel_power_W`` + ``ground_speed_mps``;
+      ``wheel_torque_Nm`` + ``wheel_speed_rad_s`` + ``ground_speed_mps``;
+      ``coast_initial_speed_mps`` + ``coast_distance_m``, with ``surface = pavement`` rows giving
+      mu_vehicle). Rows are grouped by ``test_set`` or ``group`` if present.
+    - summary: one row per test set with ``mr_coef_mean``, ``mr_coef_std``,
+      ``rut_depth_mean_m`` (as the seed's CDT table), keyed by ``test_set`` or ``run``;
+      duplicate rows of a key must agree. The MR statistics are propagated by sampling
+      (:func:`~ngnrmm_map.identify.vehicle_sensor.sample_normal`, seeded).
+
+    The top level of the result is the analysis of all soil samples together (of group
+    ``group`` if given); ``groups`` has one entry per group when there are several.
+    """
+    if len(df) == 0:
+        raise FitError("no data rows", path=source)
+    form = "summary" if all(c in df.columns for c in SUMMARY_COLUMNS) and "rut_depth_m" not in df.columns else "samples"
+    if form == "samples":
+        for c in ("run", "rut_depth_m"):
+            if c not in df.columns:
+                raise FitError("required column missing (a samples table needs run, rut_depth_m and a "
+                               "motion-resistance source; a summary table needs "
+                               f"{', '.join(SUMMARY_COLUMNS)})", path=source, column=c)
+    gear, veh = _gear(df, source, vehicle, gear_overrides)
+    key_col, keys = _group_keys(df, form)
+    pavement = (df["surface"].astype(str).str.strip().str.lower() == "pavement").to_numpy() \
+        if "surface" in df.columns else np.zeros(len(df), dtype=bool)
+    info = {}
+    if form == "samples":
+        z_all = _num_col(df, "rut_depth_m", source)
+        mu_all, info = _mu_per_row(df, source, gear, mu_vehicle, veh, pavement)
+        soil = ~pavement
+        bad = soil & ~(z_all > 0)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise FitError(f"rut depth must be > 0 m (data row {i + 1})", path=source, column="rut_depth_m")
+        bad = soil & ~(mu_all > 0)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise FitError(f"soil motion-resistance coefficient must be > 0 (data row {i + 1}: {mu_all[i]:.4g}); "
+                           "check mu_vehicle or the resistance data", path=source, column="mr_coef")
+        samples = {}
+        for k in dict.fromkeys(keys[soil]):
+            sel = soil & (keys == k)
+            samples[k] = (np.flatnonzero(sel), mu_all[sel], z_all[sel])
+    else:
+        m = _num_col(df, "mr_coef_mean", source)
+        s = _num_col(df, "mr_coef_std", source)
+        z = _num_col(df, "rut_depth_mean_m", source)
+        for col, v, ok in (("mr_coef_mean", m, m > 0), ("mr_coef_std", s, s >= 0), ("rut_depth_mean_m", z, z > 0)):
+            if not ok.all():
+                i = int(np.flatnonzero(~ok)[0])
+                raise FitError(f"must be {'>= 0' if col == 'mr_coef_std' else '> 0'} (data row {i + 1}: {v[i]!r})",
+                               path=source, column=col)
+        samples = {}
+        for gi, k in enumerate(dict.fromkeys(keys)):
+            idx = np.flatnonzero(keys == k)
+            trio = np.column_stack([m[idx], s[idx], z[idx]])
+            if not np.allclose(trio, trio[0]):
+                raise FitError(f"rows of {key_col} {k} disagree on the MR or rut-depth statistics",
+                               path=source, column="mr_coef_mean")
+            draws = sample_normal(m[idx[0]], s[idx[0]], n_samples, seed + gi)
+            samples[k] = (np.full(n_samples, idx[0]), draws, np.full(n_samples, z[idx[0]]))
+        info["propagation"] = {"method": "sampling", "distribution": "normal truncated at +-3 std",
+                               "samples": int(n_samples), "seed": int(seed),
+                               "note": "seed + i for the i-th test set"}
+
+    def gear_for(rows_idx):
+        def pick(v):
+            a = np.asarray(v, dtype=float)
+            return a[rows_idx] if a.ndim else float(a)
+        return RunningGear(pick(gear.weight_N), pick(gear.n_axles), pick(gear.radius_m), pick(gear.width_m),
+                           pick(gear.deflection_m))
+
+    def analyse(idx, mu, z):
+        g = gear_for(idx)
+        assumptions = ["constant", "correlated"]
+        if form == "samples" and len(z) > 1 and not np.allclose(z, z[0]):
+            assumptions.append("measured")
+        r = identify(mu, z, g, contact_length_at=contact_length_at, assumptions=tuple(assumptions))
+        r["vehicle"] = g.describe()
+        return r
+
+    if group is not None:
+        if str(group) not in samples:
+            raise FitError(f"no group {group!r} (groups: {', '.join(map(str, samples))})", path=source,
+                           column=key_col or "test_set")
+        samples = {str(group): samples[str(group)]}
+    groups = {k: analyse(*v) for k, v in samples.items()}
+    if len(samples) == 1:
+        top = dict(next(iter(groups.values())))
+    else:
+        idx = np.concatenate([v[0] for v in samples.values()])
+        top = analyse(idx, np.concatenate([v[1] for v in samples.values()]),
+                      np.concatenate([v[2] for v in samples.values()]))
+        top["pooled_note"] = (f"top level pools the samples of {len(samples)} groups ({key_col}); "
+                              "read 'groups' for each test set")
+    result = {"input": str(source) if source else None, "form": form, "group_column": key_col,
+              "contact_length_at": contact_length_at, **info, **top}
+    result["assumptions"] = {
+        "constant_rut_depth": "rut depth fixed at the mean; n varies with each MR sample",
+        "correlated_rut_depth": "rut depth z_i = z_mean mu_i / mu_mean (100 % correlated with MR)",
+        "measured_rut_depth": "each sample's own rut depth (present when rut depths vary)",
+        "contact_length": ("L = sqrt(2 R D - D^2), D = z + tire deflection, at the mean rut depth"
+                           if contact_length_at == "mean" else
+                           "L = sqrt(2 R D - D^2), D = z + tire deflection, at each sample's rut depth"),
+        "pmax_kPa": "mean contact pressure W / (2 N b L) at the mean rut depth",
+        "k_law_kN_m_n2": "k of the law p = k z^n_mean through pmax at the mean rut depth (the database value)",
+    }
+    if len(samples) > 1:
+        result["groups"] = [{"group": k, **v} for k, v in groups.items()]
+    return result, {"groups": groups, "key_col": key_col, "keys": keys, "form": form, "samples": samples}
+
+
+def identify_file(runs, *, vehicle=None, gear_overrides=None, mu_vehicle=None, contact_length_at="mean",
+                  n_samples=20000, seed=0, group=None, db_rows=False, assumption="correlated", uscs=None,
+                  moisture_pct=None, dry_density=None, source=None, test_set=None, database=None):
+    """Run :func:`identify_frame` on a CSV; optionally build one database row per group.
+
+    Returns (result dict for OUT.json, rows frame or None, warnings).
+    """
+    runs = Path(runs)
+    df = _read_csv(runs, "runs")
+    res, data = identify_frame(df, source=runs, vehicle=vehicle, gear_overrides=gear_overrides,
+                               mu_vehicle=mu_vehicle, contact_length_at=contact_length_at,
+                               n_samples=n_samples, seed=seed, group=group)
+    frame, warnings = None, []
+    if db_rows:
+        if assumption not in ASSUMPTIONS:
+            raise FitError(f"assumption must be one of {', '.join(ASSUMPTIONS)}")
+        db = _load_db(database)
+        rows = []
+        for k, g in data["groups"].items():
+            key = f"{assumption}_rut_depth"
+            if key not in g:
+                raise FitError(f"group {k}: the {assumption} rut-depth assumption needs varying measured rut "
+                               "depths; use correlated or constant")
+            a = g[key]
+            idx = data["samples"][k][0]
+            sub = df.iloc[np.unique(idx)]
+
+            def per_group(col, opt):
+                if col in sub.columns:
+                    vals = sub[col].dropna().unique()
+                    if len(vals) > 1:
+                        raise FitError(f"group {k}: {col} differs within the group", path=runs, column=col)
+                    if len(vals) == 1:
+                        return vals[0]
+                return opt
+
+            st = _state_from(per_group("uscs", uscs), per_group("moisture_pct", moisture_pct),
+                             per_group("dry_density_g_cm3", dry_density), db, f"identify, group {k}")
+            if not a["n_mean"] > 0:
+                raise FitError(f"group {k}: identified n = {a['n_mean']:.3g} <= 0: the data do not describe a "
+                               "compaction law (motion resistance too high for the rut depth)")
+            values = {"_moisture_pct": st["moisture_pct"], "n": a["n_mean"], "kc_kN_m_n1": 0.0,
+                      "kphi_kN_m_n2": a["k_law_kN_m_n2"], "pmax_kPa": a["pmax_kPa"]}
+            if a["n_std"] is not None:
+                values["n_std"] = a["n_std"]
+            if a["k_law_std_kN_m_n2"] is not None:
+                values["kphi_std_kN_m_n2"] = a["k_law_std_kN_m_n2"]
+            method = (f"identify (vehicle as a sensor): Bernstein n = z/(N L mu) - 1, k = W/(2 N b L z^n), "
+                      f"{assumption} rut depth, L = sqrt(2 R D - D^2) at the "
+                      f"{'mean' if contact_length_at == 'mean' else 'sample'} rut depth; kc = 0, kphi = k of "
+                      "the law through the mean contact pressure at the mean rut depth; std over samples "
+                      "(moduli as z_ref equivalents); pmax = W/(2 N b L)")
+            notes = [f"mu_soil {g['mu_soil_mean']:.4g} (std {g['mu_soil_std'] if g['mu_soil_std'] is None else round(g['mu_soil_std'], 4)}), "
+                     f"mean rut depth {g['rut_depth_mean_m']:.4g} m, vehicle {json.dumps(g['vehicle'])}"]
+            if data["form"] == "summary":
+                notes.append("FLAG propagated from published mean and std by sampling, not from samples")
+            row, w = build_database_row(
+                state=st, db=db, values=values, method=method,
+                source=source or f"identify: {runs.name}",
+                test_set=test_set or (str(k) if k != "all" else runs.stem),
+                n_sets=("" if data["form"] == "summary" else int(len(idx))), notes=notes)
+            rows.append(row)
+            warnings += [f"group {k}: {x}" for x in w]
+        frame = database_rows_frame(rows, db)
+        res["database_rows"] = rows
+    return res, frame, warnings
