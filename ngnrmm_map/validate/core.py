@@ -207,13 +207,13 @@ def score(setup, baseline, heldout):
     return (1 - after / before) if before > 0 else 0.0, per_q
 
 
-def empirical_model(setup: Setup, covariate: str, cov: dict, baseline):
-    """Fit/predict pair for a hinge correction of every quantity against one covariate."""
+def empirical_model(setup: Setup, covariate: str, cov: dict, baseline, quantities):
+    """Fit/predict pair for a hinge correction of ``quantities`` against one covariate."""
     x = cov[covariate]
 
     def fit(rows):
         specs = []
-        for q in setup.quantities:
+        for q in quantities:
             p = baseline[q]
             eps = float(0.1 * np.nanmedian(np.abs(p[rows]))) if q in RELATIVE else None
             r = (setup.measured[q] - p) / ((np.abs(p) + eps) if eps is not None else 1.0)
@@ -319,7 +319,9 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
 
     top_q, top = max(sig, key=lambda t: t[1]["explained_fraction"])
     top_cov = top["name"]
-    emp_fit, emp_pred = empirical_model(setup, top_cov, cov, baseline)
+    # the quantities whose residuals follow that covariate significantly
+    emp_qs = [q for q in quantities for c in structure[q] if c["name"] == top_cov and c["p_value"] * nq < ALPHA]
+    emp_fit, emp_pred = empirical_model(setup, top_cov, cov, baseline, emp_qs)
     emp_held = cross_validated(setup, folds, k, emp_fit, emp_pred)
     emp_score, emp_perq = score(setup, baseline, emp_held)
 
@@ -340,7 +342,6 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
                                  "per_quantity": emp_perq})
 
     best = candidates[0] if candidates else None
-    sig_qs = sorted({q for q, _ in sig})
     if best is not None and best["heldout_gain"] >= MIN_GAIN and best["heldout_gain"] >= MECHANISM_SHARE * emp_score:
         mech = CATALOGUE[best["name"]]
         params = fit_mechanism(setup, mech, all_rows)
@@ -354,11 +355,20 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
                                "reference": mech.reference, "doc": mech.doc}
         result["gain"] = best["per_quantity"]
         plot["after"] = best["_held"]
+    elif emp_score < MIN_GAIN:
+        result["finding"] = {
+            "cause": "unexplained", "covariate": top_cov, "quantities": emp_qs, "significant": True,
+            "summary": (f"Residuals of {', '.join(emp_qs)} follow {top_cov} (permutation test), but neither a "
+                        f"catalogued mechanism nor an empirical correction on {top_cov} improves held-out "
+                        f"predictions (empirical {100 * emp_score:.0f}%); no extension is fitted.")}
+        result["extension"] = None
+        result["gain"] = emp_perq
+        plot["after"] = None
     else:
         specs = emp_fit(all_rows)
         result["finding"] = {
-            "cause": "unexplained", "covariate": top_cov, "quantities": sig_qs, "significant": True,
-            "summary": (f"Residuals of {', '.join(sig_qs)} follow {top_cov}, which no catalogued mechanism explains "
+            "cause": "unexplained", "covariate": top_cov, "quantities": emp_qs, "significant": True,
+            "summary": (f"Residuals of {', '.join(emp_qs)} follow {top_cov}, which no catalogued mechanism explains "
                         f"(best: {best['name'] if best else 'none'}, held-out gain "
                         f"{100 * (best['heldout_gain'] if best else 0):.0f}% vs {100 * emp_score:.0f}% for an "
                         f"empirical correction); an empirical correction is fitted, labelled as such.")}
