@@ -179,6 +179,21 @@ def test_shear_round_trip_with_noise():
     assert r["ci95"]["phi_deg"][0] < r["phi_deg"] < r["ci95"]["phi_deg"][1]
 
 
+def test_shear_humped_curve_uses_measured_peak():
+    """A brittle curve: Janosi-Hanamoto rise (K 5 mm) to about A = 2 + sigma tan 30 deg by
+    j = 30 mm (A (1 - e^-6) = 0.9975 A), then a fall to 0.8 A by 80 mm. The peaks, not the
+    residual stresses, make the envelope: c 2 kPa +-0.1, phi 30 deg +-0.3."""
+    j = np.linspace(0.0, 0.12, 241)
+    runs = []
+    for s in (10.0, 30.0):
+        A = 2.0 + s * np.tan(np.radians(30.0))
+        runs.append((f"r{s}", s, j, A * (1 - np.exp(-j / 0.005)) * (1 - 0.2 * np.clip((j - 0.03) / 0.05, 0, 1))))
+    r = fit_shear(runs)
+    assert all("measured peak" in x["peak_from"] for x in r["runs"])
+    assert r["c_kPa"] == pytest.approx(2.0, abs=0.1) and r["phi_deg"] == pytest.approx(30.0, abs=0.3)
+    assert r["K_m"] == pytest.approx(0.005, rel=0.2)
+
+
 def test_rectangular_plates_use_smaller_side():
     df = _plate_frame((0.10, 0.20), lambda w: 100.0 / w + 900.0, 1.0)
     df = df.rename(columns={"plate_diameter_m": "plate_width_m"})

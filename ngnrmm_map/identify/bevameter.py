@@ -37,10 +37,11 @@ Methods
   within each plate size: the spread of repeated experiments that the STANREC draft asks for
   (item 5). Moduli spreads are taken over z_ref-equivalents k z_ref^(n_b - n) (z_ref 0.05 m),
   as the database does (docs/st_database.md, R03).
-- **Shear.** Peak shear stress per run (the maximum of a 5-point moving mean); Mohr-Coulomb
-  envelope tau_peak = c + sigma tan(phi) by least squares over runs at two or more normal
-  pressures; Janosi-Hanamoto K per run by least squares of tau = tau_peak (1 - exp(-j/K)) with
-  the run's peak fixed [5]; K = mean over runs.
+- **Shear.** Per run a least-squares Janosi-Hanamoto fit tau = tau_max (1 - exp(-j/K)) [5];
+  the run's peak is tau_max, or, where the curve rises to a peak and falls to a lower residual
+  stress (a brittle soil, by :data:`HUMP_MIN_DROP`), the measured peak (largest 5-point moving
+  mean) with K fitted up to it. Mohr-Coulomb envelope tau_peak = c + sigma tan(phi) by least
+  squares over runs at two or more normal pressures; K = mean over runs.
 
 References
 ----------
@@ -83,6 +84,10 @@ INFLECTION_P_FLOOR = 0.05
 INFLECTION_BINS = 30
 #: Fewest points a run must have (with p > 0) for a fit.
 MIN_POINTS = 5
+#: A shear curve is "humped" (brittle: a peak, then a lower residual stress) when its measured
+#: peak exceeds the mean stress of the last 20 % of the displacement by this fraction (and by
+#: three times the point-to-point scatter, std(diff(tau))/sqrt(2)).
+HUMP_MIN_DROP = 0.05
 
 
 class FitError(InputError):
@@ -511,19 +516,23 @@ def fit_bekker(runs: Sequence[PlateRun], *, n_boot: int = 2000, seed: int = 0) -
         keqb = np.exp(lnkeqb)
         zfac = Z_REF_M ** (nb - n)    # z_ref-equivalent moduli (R03 of docs/st_database.md)
 
-        def summ(v):
+        def summ(v, raw=None):
             v = np.asarray(v, dtype=float)
-            return {"std": float(np.std(v, ddof=1)),
-                    "ci95": [float(np.percentile(v, 2.5)), float(np.percentile(v, 97.5))]}
+            out = {"std": float(np.std(v, ddof=1)),
+                   "ci95": [float(np.percentile(v, 2.5)), float(np.percentile(v, 97.5))]}
+            if raw is not None:
+                out["std_raw"] = float(np.std(raw, ddof=1))
+            return out
 
         result["bootstrap"] = {
             "n_boot": int(n_boot), "seed": int(seed),
-            "method": "runs resampled with replacement within each plate size; moduli spreads as "
-                      "z_ref-equivalents k z_ref^(n_b - n), z_ref = 0.05 m",
+            "method": "runs resampled with replacement within each plate size; moduli spreads (std, "
+                      "ci95) as z_ref-equivalents k z_ref^(n_b - n), z_ref = 0.05 m; std_raw: the "
+                      "moduli themselves (n and k covary, so std_raw is larger)",
             "runs_per_size": [int((size_of == j).sum()) for j in range(J)],
-            "n": summ(nb), "kc_kN_m_n1": summ(kcb * zfac), "kphi_kN_m_n2": summ(kphib * zfac),
+            "n": summ(nb), "kc_kN_m_n1": summ(kcb * zfac, kcb), "kphi_kN_m_n2": summ(kphib * zfac, kphib),
             "kc_prime_kPa": summ(kcpb), "kphi_prime_kN_m3": summ(kphipb),
-            "keq_kN_m_n2": summ(keqb * zfac),
+            "keq_kN_m_n2": summ(keqb * zfac, keqb),
         }
         for key, (grp, name) in {"n": ("bekker", "n"), "kc_kN_m_n1": ("bekker", "kc_kN_m_n1"),
                                  "kphi_kN_m_n2": ("bekker", "kphi_kN_m_n2"),
@@ -560,27 +569,40 @@ def shear_peak(tau_kPa, window: int = 5):
     return float(tau[i]), i
 
 
-def fit_shear_modulus(j_m, tau_kPa, tau_peak_kPa):
-    """Janosi-Hanamoto K [m] for one run: least squares of tau = tau_peak (1 - exp(-j/K)).
-
-    Returns (K, rmse_kPa). Searched on log K between 1e-5 m and 10 x the largest displacement.
-    """
-    j = np.asarray(j_m, dtype=float)
-    tau = np.asarray(tau_kPa, dtype=float)
-    jmax = float(j.max())
-    if not jmax > 0:
-        raise FitError("shear displacement does not exceed 0", column="shear_displacement_m")
-
-    def sse(lk):
-        return float(((tau - tau_peak_kPa * (1.0 - np.exp(-np.maximum(j, 0.0) / np.exp(lk)))) ** 2).sum())
-
+def _search_log_k(sse, jmax):
     lo, hi = np.log(1e-5), np.log(10.0 * jmax)
     grid = np.linspace(lo, hi, 60)
     vals = [sse(g) for g in grid]
     i = int(np.argmin(vals))
     res = optimize.minimize_scalar(sse, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, 59)]), method="bounded")
-    K = float(np.exp(res.x))
-    return K, float(np.sqrt(res.fun / len(tau)))
+    return float(np.exp(res.x)), float(res.fun)
+
+
+def fit_shear_modulus(j_m, tau_kPa, tau_peak_kPa=None):
+    """Janosi-Hanamoto fit of one run, tau = tau_max (1 - exp(-j/K)), by least squares.
+
+    With ``tau_peak_kPa`` given, tau_max is fixed to it and only K is fitted; otherwise both
+    (for each K the best tau_max is linear: sum(tau f)/sum(f^2), f = 1 - exp(-j/K)).
+    K is searched on log K between 1e-5 m and 10 x the largest displacement.
+    Returns (K [m], tau_max [kPa], rmse [kPa]).
+    """
+    j = np.maximum(np.asarray(j_m, dtype=float), 0.0)
+    tau = np.asarray(tau_kPa, dtype=float)
+    jmax = float(j.max())
+    if not jmax > 0:
+        raise FitError("shear displacement does not exceed 0", column="shear_displacement_m")
+
+    def tmax_of(lk):
+        if tau_peak_kPa is not None:
+            return tau_peak_kPa
+        f = 1.0 - np.exp(-j / np.exp(lk))
+        return float((tau * f).sum() / max((f * f).sum(), 1e-300))
+
+    def sse(lk):
+        return float(((tau - tmax_of(lk) * (1.0 - np.exp(-j / np.exp(lk)))) ** 2).sum())
+
+    K, fun = _search_log_k(sse, jmax)
+    return K, float(tmax_of(np.log(K))), float(np.sqrt(fun / len(tau)))
 
 
 def fit_shear(runs: Sequence[tuple]) -> dict:
@@ -607,11 +629,23 @@ def fit_shear(runs: Sequence[tuple]) -> dict:
                        column="normal_pressure_kPa")
     per = []
     for run, s, j, tau in runs:
-        peak, ip = shear_peak(tau)
-        K, rm = fit_shear_modulus(j, tau, peak)
-        per.append({"run": run, "normal_pressure_kPa": float(s), "peak_shear_kPa": peak,
-                    "displacement_at_peak_m": float(np.asarray(j)[min(ip, len(j) - 1)]), "K_m": K,
-                    "rmse_kPa": rm})
+        j = np.asarray(j, dtype=float)
+        tau = np.asarray(tau, dtype=float)
+        K, tmax, rm = fit_shear_modulus(j, tau)
+        smooth, ip = shear_peak(tau)
+        tail = tau[j >= j.min() + 0.8 * (j.max() - j.min())]
+        residual = float(tail.mean()) if tail.size else float(tau[-1])
+        noise = float(np.std(np.diff(tau)) / np.sqrt(2.0)) if len(tau) > 2 else 0.0   # point-to-point scatter
+        humped = (smooth - residual) > max(HUMP_MIN_DROP * smooth, 3.0 * noise)
+        if humped:
+            pre = j <= j[min(ip, len(j) - 1)]
+            K, _, rm = fit_shear_modulus(j[pre], tau[pre], smooth)
+            peak, how = smooth, "measured peak (curve falls to a residual stress; K fitted up to the peak)"
+        else:
+            peak, how = tmax, "Janosi-Hanamoto tau_max (no peak above the plateau)"
+        per.append({"run": run, "normal_pressure_kPa": float(s), "peak_shear_kPa": float(peak),
+                    "peak_from": how, "measured_peak_kPa": smooth, "residual_shear_kPa": residual,
+                    "displacement_at_peak_m": float(j[min(ip, len(j) - 1)]), "K_m": K, "rmse_kPa": rm})
     peaks = np.array([r["peak_shear_kPa"] for r in per])
     A = np.column_stack([np.ones_like(sig), sig])
     sol, *_ = np.linalg.lstsq(A, peaks, rcond=None)
@@ -637,8 +671,10 @@ def fit_shear(runs: Sequence[tuple]) -> dict:
             "K_std_m": float(Ks.std(ddof=1)) if len(Ks) > 1 else None,
             "ci95": ci, "rmse_kPa": float(np.sqrt(sq / cnt)),
             "normal_pressures_kPa": sorted(set(float(s) for s in sig)),
-            "method": "peak = largest 5-point moving mean per run; Mohr-Coulomb least squares over the "
-                      "peaks; K per run by least squares with the run's peak fixed, mean over runs",
+            "method": "per run a least-squares Janosi-Hanamoto fit (tau_max, K); the run's peak is "
+                      "tau_max, or the measured peak (largest 5-point moving mean) where the curve "
+                      "falls from it to a residual stress (then K is fitted up to the peak); "
+                      "Mohr-Coulomb least squares over the peaks; K = mean over runs",
             "runs": per}
 
 
