@@ -5,7 +5,7 @@ BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help venv run test sample database clean
+.PHONY: help venv run test sample database clean validate-cmu
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-10s %s\n", $$1, $$2}'
@@ -40,3 +40,9 @@ validate-cmu: $(STAMP)  ## validate the model on the CMU sandbox smooth-wheel tr
 	  --report docs/validation-cmu-sandbox/beta0 --steps 3 --bootstrap 200 --permutations 999 --overwrite
 	$(BIN)/ngnrmm-map validate out/cmu/cmu_beta45.csv --json docs/validation-cmu-sandbox/beta0_45.json \
 	  --report docs/validation-cmu-sandbox/beta0_45 --steps 3 --bootstrap 100 --permutations 999 --overwrite
+
+.PHONY: compare
+compare: $(STAMP)  ## map the sample theatre with both soil models and compare them (out/sample_compare)
+	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/sample --overwrite --quiet
+	$(BIN)/ngnrmm-map run configs/sample.yaml --model cone_index --out out/sample_ci --overwrite --quiet
+	$(BIN)/ngnrmm-map compare out/sample out/sample_ci --out out/sample_compare --overwrite

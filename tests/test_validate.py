@@ -125,3 +125,20 @@ def test_validate_errors(tmp_path):
     r = CliRunner().invoke(cli, ["validate", str(tmp_path / "nope.csv"), "--json", str(tmp_path / "o.json"),
                                  "--report", str(tmp_path / "r")])
     assert r.exit_code == 2 and "not found" in r.output
+
+
+def test_real_cmu_smooth_wheel_names_slip_sinkage(tmp_path):
+    """Real data: CMU sandbox smooth wheel at 0 deg slip angle (skips without ../shared/data)."""
+    from conftest import SHARED_DATA
+    if not (SHARED_DATA / "cmu-sandbox" / "wheel_smooth.csv").exists():
+        pytest.skip("shared CMU data not present")
+    import sys
+    sys.path.insert(0, str(REPO / "scripts"))
+    from cmu_measurements import build
+
+    df = build(SHARED_DATA / "cmu-sandbox", 0.0)
+    assert len(df) == 27
+    r, _ = validate_frame(df, n_perm=99, n_boot=0)
+    assert r["quantities"]["sinkage_m"]["bias"] < -0.01          # the static law under-predicts sinkage
+    assert r["finding"]["cause"] == "slip_sinkage" and r["finding"]["covariate"] == "slip"
+    assert r["gain"]["sinkage_m"]["relative_gain"] > 0.5
