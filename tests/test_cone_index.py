@@ -36,7 +36,7 @@ def test_vci1_wheeled_vectors(mi, vci):
 
 @pytest.mark.parametrize("mi, vci", [(50, 16.30), (100, 26.63)])
 def test_vci1_tracked_vectors(mi, vci):
-    # 7.0 + 0.2*50 - 39.2/55.6 = 16.29497: the md rounds it up to 16.30, so one unit of the last digit
+    # 7.0 + 0.2*50 - 39.2/55.6 = 16.29497: the literature note (nrmm_cone_index.md) rounds it up to 16.30, so one unit of the last digit
     assert float(ci.vci1_tracked(mi)) == pytest.approx(vci, abs=0.01)
 
 
