@@ -193,7 +193,8 @@ OUTPUT_FIELDS = (
 )
 
 
-def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(), covariates=None) -> dict:
+def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(), covariates=None,
+                   backend: str = "numba") -> dict:
     """Evaluate the reduced-order model per cell.
 
     Parameters
@@ -207,6 +208,9 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(),
         ``validate``; slip-driven terms use ``slip`` (the design slip in a map)
     covariates : arrays of covariates the extensions need (pass_number, saturation, ...);
         slip and slope_pct are supplied here
+    backend : ``"numba"`` (default) runs the fused kernel of :mod:`ngnrmm_map.kernel`;
+        ``"numpy"`` runs this function's own array code, the reference the kernel is tested
+        against (same results to about 1e-9 relative)
 
     Returns
     -------
@@ -224,6 +228,14 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(),
     covariates = dict(covariates or {})
     if extensions:
         soil = _apply_soil_extensions(soil, gear, G, slip, extensions, covariates)
+    if backend == "numba":
+        from .kernel import run_wheel_kernel
+
+        report = gear.design_slip if slip is None else slip
+        bull = sum(e.get("parameters", {}).get("a", 0.0) for e in extensions or () if e["name"] == "bulldozing")
+        res = run_wheel_kernel(soil, gear, G, report, bull)
+        valid = np.isfinite(res["sinkage_m"])
+        return _mask_invalid(_empirical(res, extensions, covariates, res["sinkage_m"], gear), valid)
     theta = np.arctan(G)
     cos_t = np.cos(theta)
     # Sinkage and the shear/resistance coefficients use the static wheel load W/(2N). On a slope
@@ -270,7 +282,7 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(),
     mu_dn = mu_soil + gear.mu_vehicle - G
     slip_up = solve_operating_slip(mu_up, gear.design_slip, L, gear.width, W_w, soil.c, soil.phi,
                                    soil.K, firm, gear.firm_mu, gear.firm_slip_ref)
-    out["operating_slip"] = slip_up
+    out["operating_slip"] = np.where(impassable, np.nan, slip_up)
     valid = np.asarray(soil.valid, bool) & np.isfinite(z)
     mu_soil = np.where(impassable, np.nan, mu_soil)
 

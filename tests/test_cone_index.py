@@ -206,7 +206,7 @@ def test_same_keys_as_the_st_model_and_classes_as_in_it():
     grade = np.array([0.05, 0.0, 0.12, 0.03, 0.08])
     a = evaluate_cells_ci(cls, w, temp, g, LIGHT, grade)
     soil = soil_from_database(db, cls, w, 1.4, temp, np.inf, g.width, g.lug_fraction)
-    b = evaluate_cells(soil, g, grade)
+    b = evaluate_cells(soil, g, grade, backend="numpy")   # the reference shares the CI model's solvers
     assert set(b) <= set(a)
     assert np.all(np.isnan(a["sinkage_m"]))
     assert a["limiting_factor"][1] == b["limiting_factor"][1] == codes.LIMITING_CODE["non_soil"]
