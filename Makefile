@@ -5,7 +5,7 @@ BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help venv run test sample database clean validate-cmu
+.PHONY: help venv run test sample database clean validate-cmu bench compare
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-10s %s\n", $$1, $$2}'
@@ -46,3 +46,6 @@ compare: $(STAMP)  ## map the sample theatre with both soil models and compare t
 	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/sample --overwrite --quiet
 	$(BIN)/ngnrmm-map run configs/sample.yaml --model cone_index --out out/sample_ci --overwrite --quiet
 	$(BIN)/ngnrmm-map compare out/sample out/sample_ci --out out/sample_compare --overwrite
+
+bench: $(STAMP)  ## benchmark: pipeline vs I/O floor, kernel rate, peak RSS (SIZE=8192 by default)
+	$(BIN)/python scripts/bench.py --size $(or $(SIZE),8192) --keep

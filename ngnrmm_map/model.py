@@ -99,14 +99,22 @@ class Gear:
 
 # --------------------------------------------------------------------------- soil
 def soil_from_database(db, class_index, moisture_pct, dry_density_g_cm3, temperature_c,
-                       layer_depth_m, width, lug_fraction, options: ModelOptions = ModelOptions()):
+                       layer_depth_m, width, lug_fraction, options: ModelOptions = ModelOptions(),
+                       backend: str = "numba"):
     """Soil cells from USCS class codes and soil state via the ST database.
 
     class_index uses the default code table (:data:`ngnrmm_map.codes.DEFAULT_USCS_CODES`), 0 =
     nodata. Saturation S = w Gs / e from moisture [%] and dry density [g/cm3]; frozen soil
     (temperature below ``options.frozen_below_c``) and non-soil classes set to ``firm`` are firm
-    surfaces; non-soil classes set to ``nogo`` are impassable.
+    surfaces; non-soil classes set to ``nogo`` are impassable. ``backend="numba"`` (default, for
+    a scalar width and lug fraction) runs :mod:`ngnrmm_map.soil_kernel`; ``"numpy"`` runs the
+    array code below, the reference the kernel is tested against.
     """
+    if backend == "numba" and np.ndim(width) == 0 and np.ndim(lug_fraction) == 0:
+        from .soil_kernel import run_soil_kernel
+
+        return SoilCells(**run_soil_kernel(db, class_index, moisture_pct, dry_density_g_cm3, temperature_c,
+                                           layer_depth_m, width, lug_fraction, options))
     cls = np.asarray(class_index).astype(np.int64)
     w = np.asarray(moisture_pct, dtype=float)
     rho = np.asarray(dry_density_g_cm3, dtype=float)
@@ -150,7 +158,7 @@ def soil_from_database(db, class_index, moisture_pct, dry_density_g_cm3, tempera
     return SoilCells(
         k1=k1, n1=p["n"], k2=k2, n2=n2, layer_depth=depth_eff, c=c, phi=phi, K=K,
         pmax=p["pmax"] * KPA, firm=firm_nonsoil | frozen, impassable=impassable, valid=valid,
-        extrapolated=np.asarray(p["extrapolated"], bool) & soil & ~frozen, saturation=sat)
+        extrapolated=np.asarray(p["extrapolated"], bool) & soil & ~frozen & valid, saturation=sat)
 
 
 def _k_for_width(kc, kphi, width, options):

@@ -141,6 +141,17 @@ def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, v
     return stack
 
 
+def _io_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, vehicle=None):
+    """No physics: the inputs laid into the output stack (the benchmark's I/O floor)."""
+    stack = np.empty((len(BLOCK_FIELDS),) + cls.shape, dtype=np.float32)
+    src = (cls, w, rho, temp, depth, grade)
+    for i in range(len(BLOCK_FIELDS)):
+        stack[i] = src[i % len(src)]
+    stack[BLOCK_FIELDS.index("go")] = (w > 20).astype(np.float32)
+    stack[BLOCK_FIELDS.index("limiting_factor")] = 1.0
+    return stack
+
+
 def _ci_block(cls, w, rho, temp, grade, *, db, gear, options, vehicle):
     """The cone-index model on one chunk, stacked like the ST block (absent fields NaN)."""
     from .cone_index_model import evaluate_cells_ci
@@ -287,7 +298,7 @@ def prepare_output_dir(out_dir: Path, overwrite: bool, intermediates: bool, quic
 
 
 def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, progress=True,
-                 scheduler="threads", intermediates=None) -> dict:
+                 scheduler="threads", intermediates=None, io_only=False) -> dict:
     """Map a theatre: read and align inputs, evaluate the model, write outputs atomically.
 
     Returns the manifest (also written to ``manifest.json``).
@@ -311,7 +322,7 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
     timings["setup_s"] = time.perf_counter() - t0
 
     stack = da.map_blocks(
-        _model_block, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
+        _io_block if io_only else _model_block, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
         layers["layer_depth"], grade, db=db, gear=gear, options=model_opts, paths=paths, vehicle=run.vehicle,
         dtype=np.float32, new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
     idx = {f: i for i, f in enumerate(BLOCK_FIELDS)}

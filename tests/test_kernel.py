@@ -53,3 +53,26 @@ def test_kernel_equals_reference_for_table_rows_with_extensions():
     grade = rng.uniform(0, 0.5, n)
     _compare(evaluate_cells(s, g, grade, slip=slip, extensions=ext, backend="numpy"),
              evaluate_cells(s, g, grade, slip=slip, extensions=ext))
+
+
+@pytest.mark.parametrize("opts", [{}, {"pressure_sinkage": "bernstein", "second_layer": False},
+                                  {"frozen_below_c": 2.0, "non_soil": {"urban": "nogo", "water": "firm"}}])
+def test_soil_kernel_equals_reference(opts):
+    from ngnrmm_map.config import ModelOptions
+    options = ModelOptions(**opts)
+    rng = np.random.default_rng(11)
+    n = 30000
+    cls = rng.choice(list(range(0, 16)) + [20, 21, 22, 30], n)
+    w = rng.uniform(0, 80, n)
+    w[::97] = np.nan
+    rho = rng.uniform(0.5, 2.0, n)
+    temp = rng.uniform(-5, 10, n)
+    depth = np.where(rng.random(n) < 0.1, np.inf, rng.uniform(0.0, 2.5, n))
+    ref = soil_from_database(DB, cls, w, rho, temp, depth, 0.22, 0.3, options, backend="numpy")
+    fast = soil_from_database(DB, cls, w, rho, temp, depth, 0.22, 0.3, options)
+    for k in ("k1", "n1", "k2", "n2", "layer_depth", "c", "phi", "K", "pmax", "saturation"):
+        a, b = np.asarray(getattr(ref, k), float), np.asarray(getattr(fast, k), float)
+        ok = ref.valid & ~ref.firm & ~ref.impassable if k not in ("saturation",) else np.isfinite(a)
+        np.testing.assert_allclose(b[ok], a[ok], rtol=1e-12, err_msg=k)
+    for k in ("firm", "impassable", "valid", "extrapolated"):
+        np.testing.assert_array_equal(np.asarray(getattr(fast, k)), np.asarray(getattr(ref, k)), err_msg=k)

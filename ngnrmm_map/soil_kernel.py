@@ -1,0 +1,185 @@
+"""Fused per-cell soil kernel (numba): soil state, database lookup, layers, tread shear, classes.
+
+Computes what :func:`ngnrmm_map.model.soil_from_database` computes with numpy (the reference, and
+the specification: the same interpolation rule as :meth:`SoilDatabase.lookup`), in one pass per
+cell without temporaries and without the GIL.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .codes import CLASS_INDEX, USCS_CLASSES
+from .soil.database import S_TOLERANCE, Z_REF_M
+
+# columns of the packed row table
+_S, _N, _CSS, _PHISS, _KSS, _CRS, _PHIRS, _KRS, _N2, _PMAX, _KC, _KPHI, _KC2, _KPHI2 = range(14)
+_NCOL = 14
+_KPA = 1.0e3
+
+
+def tables(db):
+    """Pack a SoilDatabase into arrays for the kernel (rows sorted by class, then S)."""
+    cache = getattr(db, "_kernel_tables", None)
+    if cache is not None:
+        return cache
+    rows = np.empty((len(db._S), _NCOL))
+    rows[:, _S] = db._S
+    for col, key in ((_N, "n"), (_CSS, "c_ss"), (_PHISS, "phi_ss"), (_KSS, "K_ss"), (_CRS, "c_rs"),
+                     (_PHIRS, "phi_rs"), (_KRS, "K_rs"), (_N2, "n2"), (_PMAX, "pmax")):
+        rows[:, col] = db._values[key]
+    for col, key in ((_KC, "kc"), (_KPHI, "kphi"), (_KC2, "kc2"), (_KPHI2, "kphi2")):
+        rows[:, col] = db._moduli[key][0]
+    # slot (0..14) per raster code, per-class start / count / S range / Gs
+    slot_of_code = np.full(256, -1, np.int64)
+    for i, name in enumerate(USCS_CLASSES):
+        slot_of_code[CLASS_INDEX[name]] = i
+    out = (rows, slot_of_code, db._start.astype(np.int64), db._count.astype(np.int64), db._smin.copy(),
+           db._smax.copy(), db._constants["specific_gravity"].copy())
+    db._kernel_tables = out
+    return out
+
+
+@njit(nogil=True, cache=True)
+def _lin(rows, j, j1, t, col):
+    if t == 0.0:
+        return rows[j, col]
+    if t == 1.0:
+        return rows[j1, col]
+    return rows[j, col] * (1.0 - t) + rows[j1, col] * t
+
+
+@njit(nogil=True, cache=True)
+def _mod(rows, j, j1, t, kcol, ncol, zref):
+    if t == 0.0:
+        return rows[j, kcol]
+    if t == 1.0:
+        return rows[j1, kcol]
+    pa = rows[j, kcol] * zref ** rows[j, ncol]
+    pb = rows[j1, kcol] * zref ** rows[j1, ncol]
+    n_i = rows[j, ncol] * (1.0 - t) + rows[j1, ncol] * t
+    return (pa * (1.0 - t) + pb * t) / zref ** n_i
+
+
+@njit(nogil=True, cache=True)
+def soil_kernel(cls, w, rho, temp, depth, rows, slot_of_code, start, count, smin, smax, gs_cls,
+                width, lug, bernstein, second_layer, frozen_below, beh_water, beh_rock, beh_urban,
+                zref, s_tol, out_f, out_b):
+    """out_f rows: k1 n1 k2 n2 depth c phi K pmax saturation; out_b rows: firm impassable valid extrapolated.
+
+    behaviour codes: 1 firm, 2 nogo (impassable).
+    """
+    nan = np.nan
+    f = min(max(lug, 0.0), 1.0)
+    for i in range(cls.size):
+        code = cls[i]
+        slot = slot_of_code[code] if 0 <= code < 256 else -1
+        for r in range(out_f.shape[0]):
+            out_f[r, i] = nan
+        firm = False
+        imp = False
+        if slot < 0:
+            beh = 0
+            if code == 20:
+                beh = beh_water
+            elif code == 21:
+                beh = beh_rock
+            elif code == 22:
+                beh = beh_urban
+            firm = beh == 1
+            imp = beh == 2
+            out_b[0, i] = firm
+            out_b[1, i] = imp
+            out_b[2, i] = firm or imp
+            out_b[3, i] = False
+            continue
+        wi, ri, ti, di = w[i], rho[i], temp[i], depth[i]
+        gs = gs_cls[slot]
+        e = gs / ri - 1.0
+        sat = wi / 100.0 * gs / e
+        out_f[9, i] = sat
+        s = sat if sat == sat else 0.0        # NaN -> 0 (the cell is then invalid anyway)
+        if s < 0.0:
+            s = 0.0
+        st, cn = start[slot], count[slot]
+        lo, hi = smin[slot], smax[slot]
+        s_cl = min(max(s, lo), hi)
+        # last row of the class with S <= s_cl, kept so that j + 1 is in the class
+        j = st
+        while j + 1 < st + cn and rows[j + 1, 0] <= s_cl:
+            j += 1
+        jmax = st + max(cn - 2, 0)
+        if j > jmax:
+            j = jmax
+        j1 = min(j + 1, st + cn - 1)
+        dS = rows[j1, 0] - rows[j, 0]
+        t = (s_cl - rows[j, 0]) / dS if dS > 0 else 0.0
+        t = min(max(t, 0.0), 1.0)
+        n1 = _lin(rows, j, j1, t, 1)
+        n2 = _lin(rows, j, j1, t, 8)
+        kc = _mod(rows, j, j1, t, 10, 1, zref)
+        kphi = _mod(rows, j, j1, t, 11, 1, zref)
+        kc2 = _mod(rows, j, j1, t, 12, 8, zref)
+        kphi2 = _mod(rows, j, j1, t, 13, 8, zref)
+        if bernstein:
+            k1 = kphi * 1e3
+            k2 = kphi2 * 1e3
+        else:
+            k1 = kc * 1e3 / width + kphi * 1e3
+            k2 = kc2 * 1e3 / width + kphi2 * 1e3
+        two = second_layer and math.isfinite(k2) and math.isfinite(n2) and k2 > 0.0
+        if not two:
+            k2 = k1
+            n2 = n1
+        d_eff = math.inf
+        if two and math.isfinite(di):
+            d_eff = max(di, 0.0)
+        c_ss, c_rs = _lin(rows, j, j1, t, 2), _lin(rows, j, j1, t, 5)
+        tp = f * math.tan(math.radians(_lin(rows, j, j1, t, 3))) + (1.0 - f) * math.tan(math.radians(_lin(rows, j, j1, t, 6)))
+        out_f[0, i] = k1
+        out_f[1, i] = n1
+        out_f[2, i] = k2
+        out_f[3, i] = n2
+        out_f[4, i] = d_eff
+        out_f[5, i] = f * c_ss * 1e3 + (1.0 - f) * c_rs * 1e3
+        out_f[6, i] = math.atan(tp)
+        out_f[7, i] = f * _lin(rows, j, j1, t, 4) + (1.0 - f) * _lin(rows, j, j1, t, 7)
+        out_f[8, i] = _lin(rows, j, j1, t, 9) * 1e3
+        frozen = ti < frozen_below
+        extrap = (s < lo - s_tol) or (s > hi + s_tol) or (s > 1.0 + s_tol)
+        finite = math.isfinite(wi) and math.isfinite(ri) and math.isfinite(ti) and not math.isnan(di)
+        out_b[0, i] = frozen
+        out_b[1, i] = False
+        out_b[2, i] = finite
+        out_b[3, i] = extrap and finite and not frozen
+
+
+_BEHAVIOUR = {"firm": 1, "nogo": 2}
+
+
+def run_soil_kernel(db, class_index, moisture_pct, dry_density_g_cm3, temperature_c, layer_depth_m,
+                    width, lug_fraction, options):
+    """Broadcast the inputs and run the kernel; returns the fields of ``SoilCells`` as a dict."""
+    shape = np.broadcast_shapes(np.shape(class_index), np.shape(moisture_pct), np.shape(dry_density_g_cm3),
+                                np.shape(temperature_c), np.shape(layer_depth_m))
+
+    def cell(v, dtype=np.float64):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=dtype), shape)).ravel()
+
+    cls = cell(class_index, np.int64)
+    n = cls.size
+    out_f = np.empty((10, n))
+    out_b = np.empty((4, n), np.bool_)
+    rows, slot_of_code, start, count, smin, smax, gs = tables(db)
+    soil_kernel(cls, cell(moisture_pct), cell(dry_density_g_cm3), cell(temperature_c), cell(layer_depth_m),
+                rows, slot_of_code, start, count, smin, smax, gs, float(width), float(lug_fraction),
+                options.pressure_sinkage == "bernstein", bool(options.second_layer), float(options.frozen_below_c),
+                _BEHAVIOUR[options.non_soil["water"]], _BEHAVIOUR[options.non_soil["rock_paved"]],
+                _BEHAVIOUR[options.non_soil["urban"]], Z_REF_M, S_TOLERANCE, out_f, out_b)
+    f = {k: out_f[j].reshape(shape) for j, k in enumerate(
+        ("k1", "n1", "k2", "n2", "layer_depth", "c", "phi", "K", "pmax", "saturation"))}
+    b = {k: out_b[j].reshape(shape) for j, k in enumerate(("firm", "impassable", "valid", "extrapolated"))}
+    return {**f, **b}

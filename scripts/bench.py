@@ -1,0 +1,199 @@
+"""Benchmark: the pipeline against its own I/O floor, the kernel alone, and peak memory.
+
+    python scripts/bench.py [--size 8192] [--chunks 512] [--workdir out/bench] [--threads N]
+
+1. generates a synthetic theatre of SIZE x SIZE cells (tiled 512, DEFLATE, like real inputs:
+   categorical soil patches, smooth fields), unless it is already there;
+2. the I/O floor: the same run with the physics replaced by copying inputs into the outputs
+   (same readers, chunking, threads, writers and COG conversion);
+3. the full ``run``;
+4. the per-cell work alone (database lookup + fused kernel) on in-memory arrays, one thread;
+5. prints a table and, as its last line, one JSON object: cells, io_floor_s, pipeline_s, ratio,
+   kernel_mcells_per_s_per_core, peak_rss_mb (of the full run), and more.
+
+Times come from one process on one machine; compare ratios, not absolute seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def _profile(dtype, nodata, size, block):
+    from affine import Affine
+    return dict(driver="GTiff", width=size, height=size, count=1, dtype=dtype, crs="EPSG:32616",
+                transform=Affine(10.0, 0, 500000.0, 0, -10.0, 4100000.0 + 10.0 * size), nodata=nodata,
+                tiled=True, blockxsize=block, blockysize=block, compress="deflate", BIGTIFF="IF_SAFER")
+
+
+def generate(folder: Path, size: int, seed: int = 0, block: int = 512):
+    """Write the six inputs window by window (memory bounded by one window)."""
+    import rasterio
+    from rasterio.windows import Window
+
+    folder.mkdir(parents=True, exist_ok=True)
+    done = folder / ".complete"
+    if done.exists() and done.read_text() == str(size):
+        return
+    rng = np.random.default_rng(seed)
+    patch = 200                                            # soil patches of 200 cells (2 km)
+    npatch = size // patch + 2
+    classes = rng.choice([1, 2, 5, 6, 7, 8, 9, 10, 12, 13, 11, 14, 15, 20, 21], size=(npatch, npatch),
+                         p=[.04, .05, .05, .08, .12, .1, .15, .15, .08, .1, .01, .01, .01, .02, .03])
+    phase = rng.uniform(0, 2 * np.pi, 6)
+    names = {"dem": ("float32", -9999.0), "uscs": ("uint8", 0), "moisture_pct": ("float32", -9999.0),
+             "dry_density_g_cm3": ("float32", -9999.0), "temperature_c": ("float32", -9999.0),
+             "layer_depth_m": ("float32", -9999.0)}
+    dss = {k: rasterio.open(folder / f"{k}.tif", "w", **_profile(dt, nd, size, block)) for k, (dt, nd) in names.items()}
+    try:
+        for r0 in range(0, size, block):
+            for c0 in range(0, size, block):
+                h, w = min(block, size - r0), min(block, size - c0)
+                yy, xx = np.mgrid[r0:r0 + h, c0:c0 + w].astype(np.float64)
+                dem = (400 + 150 * np.sin(xx / 900 + phase[0]) * np.cos(yy / 700 + phase[1])
+                       + 40 * np.sin(xx / 130 + phase[2]) + 30 * np.cos(yy / 110 + phase[3])
+                       + 8 * np.sin((xx + yy) / 23 + phase[4]))
+                cls = classes[(yy // patch).astype(int), (xx // patch).astype(int)].astype(np.uint8)
+                wet = 0.5 + 0.5 * np.sin(xx / 500 + phase[5]) * np.cos(yy / 600)
+                fine = np.isin(cls, [9, 10, 11, 12, 13, 14, 15])
+                moist = np.where(fine, 15 + 25 * wet, 4 + 12 * wet)
+                dens = np.where(fine, 1.25 + 0.15 * (1 - wet), 1.45 + 0.2 * (1 - wet))
+                temp = 8.0 - 0.0065 * (dem - 300)
+                depth = 0.2 + 2.0 * wet
+                win = Window(c0, r0, w, h)
+                for k, a in (("dem", dem), ("uscs", cls), ("moisture_pct", moist), ("dry_density_g_cm3", dens),
+                             ("temperature_c", temp), ("layer_depth_m", depth)):
+                    dss[k].write(a.astype(dss[k].dtypes[0]), 1, window=win)
+    finally:
+        for ds in dss.values():
+            ds.close()
+    done.write_text(str(size))
+
+
+def write_config(folder: Path, chunks: int) -> Path:
+    import yaml
+    cfg = {"name": "bench", "grid": {"like": "dem"},
+           "inputs": {"dem": "dem.tif", "uscs": "uscs.tif", "moisture": "moisture_pct.tif",
+                      "density": "dry_density_g_cm3.tif", "temperature": "temperature_c.tif",
+                      "layer_depth": "layer_depth_m.tif"},
+           "vehicle": str(REPO / "configs/vehicles/light_utility_4x4.yaml"),
+           "database": str(REPO / "configs/st_database.csv"),
+           "outputs": {"dir": "out", "intermediates": False, "quicklook": False}, "chunks": chunks}
+    p = folder / "bench.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    return p
+
+
+class RssSampler:
+    """Peak resident memory of this process while a block runs (sampled every 50 ms)."""
+
+    def __init__(self):
+        import psutil
+        self.proc = psutil.Process()
+        self.peak = 0
+
+    def __enter__(self):
+        self.peak = self.proc.memory_info().rss
+        self.stop = threading.Event()
+        self.t = threading.Thread(target=self._run, daemon=True)
+        self.t.start()
+        return self
+
+    def _run(self):
+        while not self.stop.wait(0.05):
+            self.peak = max(self.peak, self.proc.memory_info().rss)
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.t.join()
+        self.peak = max(self.peak, self.proc.memory_info().rss)
+
+
+def kernel_rate(n=2_000_000, seed=0):
+    """Cells per second per core of the per-cell work (lookup + kernel), single thread."""
+    from numba import set_num_threads  # noqa: F401 - the kernel is serial; one thread here
+
+    from ngnrmm_map.config import load_vehicle
+    from ngnrmm_map.model import Gear, evaluate_cells, soil_from_database
+    from ngnrmm_map.soil.database import SoilDatabase
+
+    db = SoilDatabase.from_csv(REPO / "configs/st_database.csv")
+    g = Gear.from_vehicle(load_vehicle(REPO / "configs/vehicles/light_utility_4x4.yaml"))
+    rng = np.random.default_rng(seed)
+    cls = rng.choice(list(range(1, 16)) + [20, 21], n)
+    w, rho = rng.uniform(3, 45, n), rng.uniform(1.1, 1.7, n)
+    temp, depth, grade = rng.uniform(0, 10, n), rng.uniform(0.1, 2.5, n), rng.uniform(0, 0.5, n)
+    m = 20000
+    s = soil_from_database(db, cls[:m], w[:m], rho[:m], temp[:m], depth[:m], g.width, g.lug_fraction)
+    evaluate_cells(s, g, grade[:m])                                       # compile / warm up
+    t0 = time.perf_counter()
+    s = soil_from_database(db, cls, w, rho, temp, depth, g.width, g.lug_fraction)
+    t1 = time.perf_counter()
+    evaluate_cells(s, g, grade)
+    t2 = time.perf_counter()
+    return n / (t2 - t0) / 1e6, n / (t2 - t1) / 1e6, n / (t1 - t0) / 1e6
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="ngnrmm-map benchmark")
+    ap.add_argument("--size", type=int, default=8192)
+    ap.add_argument("--chunks", type=int, default=512)
+    ap.add_argument("--workdir", default=str(REPO / "out" / "bench"))
+    ap.add_argument("--threads", type=int, default=os.cpu_count())
+    ap.add_argument("--keep", action="store_true", help="keep the generated theatre for the next run")
+    a = ap.parse_args(argv)
+
+    import dask
+
+    from ngnrmm_map.config import load_run
+    from ngnrmm_map.pipeline import run_pipeline
+
+    work = Path(a.workdir) / f"theatre_{a.size}"
+    t = time.perf_counter()
+    generate(work, a.size)
+    gen_s = time.perf_counter() - t
+    cfg = write_config(work, a.chunks)
+    run = load_run(cfg)
+    res = {"cells": a.size * a.size, "size": a.size, "chunks": a.chunks, "threads": a.threads,
+           "generate_s": round(gen_s, 2)}
+    with dask.config.set(scheduler="threads", num_workers=a.threads):
+        with RssSampler() as m_io:
+            t = time.perf_counter()
+            run_pipeline(run, out_dir=work / "io", overwrite=True, progress=False, io_only=True)
+            res["io_floor_s"] = round(time.perf_counter() - t, 2)
+        with RssSampler() as m_run:
+            t = time.perf_counter()
+            man = run_pipeline(run, out_dir=work / "run", overwrite=True, progress=False)
+            res["pipeline_s"] = round(time.perf_counter() - t, 2)
+    res["ratio"] = round(res["pipeline_s"] / res["io_floor_s"], 3)
+    total, kern, lookup = kernel_rate()
+    res["kernel_mcells_per_s_per_core"] = round(total, 3)
+    res["wheel_kernel_only_mcells_per_s"] = round(kern, 3)
+    res["soil_lookup_only_mcells_per_s"] = round(lookup, 3)
+    res["peak_rss_mb"] = round(m_run.peak / 2**20, 1)
+    res["io_floor_peak_rss_mb"] = round(m_io.peak / 2**20, 1)
+    res["pipeline_mcells_per_s"] = round(res["cells"] / res["pipeline_s"] / 1e6, 3)
+    res["go_fraction"] = man["summary"]["go_fraction"]
+    print(f"{'measure':34s} value")
+    for k, v in res.items():
+        print(f"{k:34s} {v}")
+    if not a.keep:
+        shutil.rmtree(work / "io", ignore_errors=True)
+        shutil.rmtree(work / "run", ignore_errors=True)
+    print(json.dumps(res))
+
+
+if __name__ == "__main__":
+    main()
