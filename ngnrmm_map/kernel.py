@@ -11,7 +11,7 @@ every core. Solves are seeded with closed forms and polished by safeguarded Newt
   approximation), Newton on ln z with a bisection bracket finishes to 1e-13 in ln z.
 * operating slip: with uniform pressure the traction coefficient is A g(x), x = i L / K,
   g(x) = 1 - (1 - e^-x)/x, A = b L c / W + tan(phi); the slip inverts g by Newton from
-  x0 = 2y/(1 - y) (exact in both limits to a factor <= 2); firm surfaces invert their
+  x0 = 2y(1 - 0.4y)/(1 - y) (within ~10 % over (0, 1)); firm surfaces invert their
   exponential slip curve in closed form.
 
 Units as in the reference: m, N, Pa, rad, m/s.
@@ -108,7 +108,7 @@ def _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1):
 
 
 @njit(nogil=True, cache=True)
-def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d):
+def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d, u_seed=np.nan):
     """(z, buried) for one wheel: b L(z) p(z) = W (see the module docstring).
 
     Safeguarded Newton on ln z (rtsafe, Numerical Recipes 9.4): a bisection step whenever Newton
@@ -132,12 +132,25 @@ def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d):
         uf = (lnW - lnb_k1 - 0.5 * math.log(Ld2)) / n1
         if uf < u:
             u = uf
+    # which layer holds the root: bracket on that side of the interface (a kink for Newton)
+    if d < zmax and d > _Z_FLOOR:
+        ud = math.log(d)
+        if _lncap(ud, b, R, delta, k1, n1, k2, n2, d, lnb_k1)[0] < lnW:
+            lo = ud
+            u2 = (lnW - math.log(b * k2) - 0.5 * math.log(2.0 * R)) / (n2 + 0.5)
+            u = u2 if lo < u2 < hi else 0.5 * (lo + hi)
+        else:
+            hi = ud
+    if lo < u_seed < hi and u_seed < u:
+        u = u_seed                     # warm start from the neighbouring cell (raster order)
     if not (lo < u < hi):
         u = 0.5 * (lo + hi)
     dx_old = hi - lo
     for _ in range(80):
         f, df = _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1)
         f -= lnW
+        if abs(f) < 1e-13:
+            break
         if f > 0.0:
             hi = u
         else:
@@ -169,10 +182,12 @@ def _mu_t(i, L, b, W, c, tphi, K, firm, fmu, fref):
 
 
 @njit(nogil=True, cache=True)
-def _inverse_g(y):
+def _inverse_g(y, x_seed=np.nan):
     if y <= 0.0:
         return 0.0
-    x = 2.0 * y / (1.0 - y)
+    x = 2.0 * y / (1.0 - y) * (1.0 - 0.4 * y)   # within ~10 % of the root for y in (0, 1)
+    if x_seed > 0.0:
+        x = x_seed                     # warm start from the neighbouring cell
     for _ in range(50):
         if x < 1e-6:
             gx, dg = 0.5 * x, 0.5
@@ -191,7 +206,7 @@ def _inverse_g(y):
 
 
 @njit(nogil=True, cache=True)
-def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design):
+def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design, x_seed=np.nan):
     if mu_req <= 0.0:
         return 0.0
     if mu_req >= mu_design:
@@ -199,7 +214,7 @@ def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design
     if firm:
         return -fref * math.log(1.0 - mu_req / fmu)
     A = b * L * c / W + tphi
-    return _inverse_g(mu_req / A) * K / L
+    return _inverse_g(mu_req / A, x_seed) * K / L
 
 
 @njit(nogil=True, cache=True)
@@ -212,6 +227,8 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
     """
     n = k1.size
     nan = np.nan
+    u_prev = np.nan
+    x_prev = np.nan
     for i in range(n):
         r_ = _pick(R, i)
         b_ = _pick(b, i)
@@ -228,7 +245,9 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         z = 0.0
         buried = False
         if not (isfirm or isimp):
-            z, buried = sinkage_cell(W, b_, r_, dl, k1[i], n1[i], k2[i], n2[i], d[i])
+            z, buried = sinkage_cell(W, b_, r_, dl, k1[i], n1[i], k2[i], n2[i], d[i], u_prev)
+            if z > 0.0 and not buried:
+                u_prev = math.log(z)
         ok = valid[i] and math.isfinite(z)
         if not ok:
             for j in range(out.shape[0]):
@@ -264,7 +283,9 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         out[7, i] = 100.0 * (mu_des - mu_soil - muv)
         mu_up = mu_soil + muv + g
         mu_dn = mu_soil + muv - g
-        s_up = _operating_slip(mu_up, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des)
+        s_up = _operating_slip(mu_up, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des, x_prev)
+        if 0.0 < s_up < idz and not isfirm:
+            x_prev = s_up * L / Ki
         out[8, i] = nan if isimp else s_up
         if not has_power:
             for j in range(9, out.shape[0]):
