@@ -227,8 +227,8 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
     """
     n = k1.size
     nan = np.nan
-    u_prev = np.nan
-    x_prev = np.nan
+    # no warm starts from neighbouring cells: each cell's result depends on that cell only, so
+    # outputs do not depend on chunking or scheduler
     for i in range(n):
         r_ = _pick(R, i)
         b_ = _pick(b, i)
@@ -245,9 +245,7 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         z = 0.0
         buried = False
         if not (isfirm or isimp):
-            z, buried = sinkage_cell(W, b_, r_, dl, k1[i], n1[i], k2[i], n2[i], d[i], u_prev)
-            if z > 0.0 and not buried:
-                u_prev = math.log(z)
+            z, buried = sinkage_cell(W, b_, r_, dl, k1[i], n1[i], k2[i], n2[i], d[i])
         ok = valid[i] and math.isfinite(z)
         if not ok:
             for j in range(out.shape[0]):
@@ -283,9 +281,7 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         out[7, i] = 100.0 * (mu_des - mu_soil - muv)
         mu_up = mu_soil + muv + g
         mu_dn = mu_soil + muv - g
-        s_up = _operating_slip(mu_up, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des, x_prev)
-        if 0.0 < s_up < idz and not isfirm:
-            x_prev = s_up * L / Ki
+        s_up = _operating_slip(mu_up, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des)
         out[8, i] = nan if isimp else s_up
         if not has_power:
             for j in range(9, out.shape[0]):

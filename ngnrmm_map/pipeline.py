@@ -363,10 +363,14 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
         if run.model.name == CI:
             stats_graph["go_50_cells"] = (stack[idx["go_50_passes"]] == 1).sum()
         t1 = time.perf_counter()
-        stored = da.store(sources, targets, lock=False, compute=False)
-        bar = _progress_bar() if progress else nullcontext()
-        with bar, dask.config.set(scheduler=scheduler), np.errstate(all="ignore"):
-            _, stats = dask.compute(stored, stats_graph)
+        if is_distributed(scheduler):
+            stats = _compute_distributed(stack, idx, [(spec.field, t) for spec, t in zip(specs, targets)],
+                                         scheduler, progress, "go_50_cells" in stats_graph)
+        else:
+            stored = da.store(sources, targets, lock=False, compute=False)
+            bar = _progress_bar() if progress else nullcontext()
+            with bar, dask.config.set(scheduler=scheduler), np.errstate(all="ignore"):
+                _, stats = dask.compute(stored, stats_graph)
         for ds in datasets:
             ds.close()
         timings["compute_write_s"] = time.perf_counter() - t1
@@ -398,6 +402,105 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
                 ds.close()
         shutil.rmtree(tmp_dir, ignore_errors=True)
     return manifest
+
+
+def is_distributed(scheduler) -> bool:
+    """True for ``local:N`` (a LocalCluster of N worker processes) or a scheduler address."""
+    return isinstance(scheduler, str) and (scheduler.startswith("local:") or "://" in scheduler
+                                           or (":" in scheduler and scheduler.split(":")[-1].isdigit()))
+
+
+def _client(scheduler):
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover - distributed is a dependency
+        raise InputError(f"dask.distributed is not installed ({exc})", layer="scheduler") from None
+    if scheduler.startswith("local:"):
+        n = int(scheduler.split(":", 1)[1])
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        return Client(cluster), cluster
+    try:
+        return Client(scheduler, timeout="20s"), None
+    except OSError as exc:
+        raise InputError(f"cannot reach the dask scheduler ({exc})", path=scheduler, layer="scheduler") from None
+
+
+class _Stats:
+    """The run summary accumulated block by block (the distributed path's twin of stats_graph)."""
+
+    def __init__(self, idx, ci):
+        self.idx, self.ci = idx, ci
+        self.valid = self.go = self.dbx = self.pzx = self.go50 = 0
+        self.smg_sum = 0.0
+        self.smg_min, self.smg_max = np.inf, -np.inf
+        self.counts = np.zeros(256, np.int64)
+
+    def add(self, b):
+        go, smg, lf = b[self.idx["go"]], b[self.idx["speed_kph"]], b[self.idx["limiting_factor"]]
+        fin = np.isfinite(go)
+        g = go == 1
+        self.valid += int(fin.sum())
+        self.go += int(g.sum())
+        if g.any():
+            self.smg_sum += float(smg[g].sum())
+            self.smg_min = min(self.smg_min, float(smg[g].min()))
+        f = np.isfinite(smg)
+        if f.any():
+            self.smg_max = max(self.smg_max, float(smg[f].max()))
+        self.counts += np.bincount(np.where(fin, lf, 0).astype(np.int64).ravel(), minlength=256)[:256]
+        self.dbx += int((b[self.idx["db_extrapolated"]] == 1).sum())
+        self.pzx += int((b[self.idx["pz_extrapolated"]] == 1).sum())
+        if self.ci:
+            self.go50 += int((b[self.idx["go_50_passes"]] == 1).sum())
+
+    def result(self):
+        out = {"valid_cells": self.valid, "go_cells": self.go,
+               "smg_min_go": self.smg_min if self.go else np.nan,
+               "smg_max": self.smg_max if np.isfinite(self.smg_max) else np.nan,
+               "smg_mean_go": self.smg_sum / self.go if self.go else np.nan,
+               "limiting_counts": self.counts, "db_extrapolated_cells": self.dbx, "pz_extrapolated_cells": self.pzx}
+        if self.ci:
+            out["go_50_cells"] = self.go50
+        return out
+
+
+def _compute_distributed(stack, idx, targets, scheduler, progress, ci):
+    """Compute chunks on a dask.distributed cluster; only this process writes, window by window.
+
+    Workers evaluate the model and return blocks; the client writes each block into the staged
+    GeoTIFFs as it arrives (no concurrent writers, so no file locking across machines is needed)
+    and accumulates the summary. Outputs are identical to the threaded run's.
+    """
+    from distributed import as_completed
+
+    client, cluster = _client(scheduler)
+    try:
+        blocks = stack.to_delayed()
+        r_off = np.cumsum((0,) + stack.chunks[1])
+        c_off = np.cumsum((0,) + stack.chunks[2])
+        keys = [(i, j) for i in range(blocks.shape[1]) for j in range(blocks.shape[2])]
+        futures = client.compute([blocks[0, i, j] for i, j in keys])
+        where = {f.key: k for f, k in zip(futures, keys)}
+        acc = _Stats(idx, ci)
+        done = 0
+        for fut, block in as_completed(futures, with_results=True):
+            i, j = where[fut.key]
+            window = (slice(int(r_off[i]), int(r_off[i + 1])), slice(int(c_off[j]), int(c_off[j + 1])))
+            for field, target in targets:
+                target[window] = block[idx[field]]
+            acc.add(block)
+            fut.release()
+            done += 1
+            if progress and (done % max(1, len(keys) // 20) == 0 or done == len(keys)):
+                print(f"\r[{done}/{len(keys)} chunks]", end="", file=sys.stderr, flush=True)
+        if progress:
+            print(file=sys.stderr)
+        return acc.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def _progress_bar():

@@ -19,7 +19,10 @@ from .common import fail as _fail
 @click.option("--model", "model_name", type=click.Choice(["simple_terramechanics", "cone_index"]),
               help="soil model (overrides the config's model.name; default simple_terramechanics)")
 @click.option("--quiet", is_flag=True, help="no progress bar")
-def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_name, quiet):
+@click.option("--scheduler", default="threads", show_default=True,
+              help="threads | synchronous | local:N (a LocalCluster of N worker processes) | a dask.distributed "
+                   "scheduler address (tcp://host:8786)")
+def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_name, quiet, scheduler):
     """Map the theatre described by CONFIG (YAML) and write COG GeoTIFFs."""
     try:
         from ..config import load_run
@@ -27,7 +30,7 @@ def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_n
 
         r = load_run(config, model_override=model_config, model_name=model_name)
         m = run_pipeline(r, out_dir=out_dir, chunks=chunks, overwrite=overwrite, progress=not quiet,
-                         intermediates=intermediates)
+                         intermediates=intermediates, scheduler=scheduler)
     except NgnrmmError as exc:
         _fail(exc)
     s = m["summary"]

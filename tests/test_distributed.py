@@ -1,0 +1,34 @@
+"""The same run on a dask.distributed LocalCluster gives the threaded run's outputs."""
+
+import numpy as np
+import pytest
+import rasterio
+
+from ngnrmm_map.config import load_run
+from ngnrmm_map.pipeline import is_distributed, run_pipeline
+
+from conftest import make_theatre
+
+pytest.importorskip("distributed")
+
+
+def test_scheduler_spec_parsing():
+    assert is_distributed("local:2") and is_distributed("tcp://10.0.0.1:8786") and is_distributed("myhost:8786")
+    assert not is_distributed("threads") and not is_distributed("synchronous")
+
+
+def test_local_cluster_equals_threaded(tmp_path):
+    cfg = make_theatre(tmp_path / "t")
+    run = load_run(cfg)
+    a = run_pipeline(run, out_dir=tmp_path / "threads", chunks=16, progress=False)
+    b = run_pipeline(run, out_dir=tmp_path / "cluster", chunks=16, progress=False, scheduler="local:2")
+    for name in ("go_nogo.tif", "limiting_factor.tif"):
+        with rasterio.open(tmp_path / "threads" / name) as x, rasterio.open(tmp_path / "cluster" / name) as y:
+            np.testing.assert_array_equal(x.read(1), y.read(1))          # bitwise for integer outputs
+    for name in ("speed_made_good_kph.tif", "sinkage_m.tif", "operating_slip.tif"):
+        with rasterio.open(tmp_path / "threads" / name) as x, rasterio.open(tmp_path / "cluster" / name) as y:
+            np.testing.assert_allclose(y.read(1), x.read(1), rtol=1e-6)
+    sa, sb = a["summary"], b["summary"]
+    assert sa["go_cells"] == sb["go_cells"] and sa["limiting_factor_cells"] == sb["limiting_factor_cells"]
+    assert sa["speed_made_good_kph"]["mean_go"] == pytest.approx(sb["speed_made_good_kph"]["mean_go"], rel=1e-6)
+    assert b["run"]["scheduler"] == "local:2"
