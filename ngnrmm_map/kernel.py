@@ -11,7 +11,7 @@ every core. Solves are seeded with closed forms and polished by safeguarded Newt
   approximation), Newton on ln z with a bisection bracket finishes to 1e-13 in ln z.
 * operating slip: with uniform pressure the traction coefficient is A g(x), x = i L / K,
   g(x) = 1 - (1 - e^-x)/x, A = b L c / W + tan(phi); the slip inverts g by Newton from
-  x0 = 2y(1 - 0.4y)/(1 - y) (within ~10 % over (0, 1)); firm surfaces invert their
+  x0 = 2y(1 - 0.4y)/(1 - y) (within ~10 % over (0, 1)) by Halley steps; firm surfaces invert their
   exponential slip curve in closed form.
 
 Units as in the reference: m, N, Pa, rad, m/s.
@@ -84,6 +84,22 @@ def _integral(z, k1, n1, k2, n2, d):
 
 
 @njit(nogil=True, cache=True)
+def _p_and_integral(z, k1, n1, k2, n2, d):
+    """(p(z), integral_0^z p) of the two-layer law with one power per layer."""
+    if z <= 0.0:
+        return 0.0, 0.0
+    if z > d:
+        d1 = d ** n1
+        d2 = d ** n2
+        z2 = z ** n2
+        p = k1 * d1 + k2 * (z2 - d2)
+        return p, (k1 * d1 * d / (n1 + 1.0) + (k1 * d1 - k2 * d2) * (z - d)
+                   + k2 * (z2 * z - d2 * d) / (n2 + 1.0))
+    p = k1 * z ** n1
+    return p, p * z / (n1 + 1.0)
+
+
+@njit(nogil=True, cache=True)
 def _capacity(z, b, R, delta, k1, n1, k2, n2, d):
     return b * _contact(z, R, delta) * _pressure(z, k1, n1, k2, n2, d)
 
@@ -108,7 +124,7 @@ def _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1):
 
 
 @njit(nogil=True, cache=True)
-def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d, u_seed=np.nan):
+def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d):
     """(z, buried) for one wheel: b L(z) p(z) = W (see the module docstring).
 
     Safeguarded Newton on ln z (rtsafe, Numerical Recipes 9.4): a bisection step whenever Newton
@@ -141,8 +157,6 @@ def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d, u_seed=np.nan):
             u = u2 if lo < u2 < hi else 0.5 * (lo + hi)
         else:
             hi = ud
-    if lo < u_seed < hi and u_seed < u:
-        u = u_seed                     # warm start from the neighbouring cell (raster order)
     if not (lo < u < hi):
         u = 0.5 * (lo + hi)
     dx_old = hi - lo
@@ -182,20 +196,26 @@ def _mu_t(i, L, b, W, c, tphi, K, firm, fmu, fref):
 
 
 @njit(nogil=True, cache=True)
-def _inverse_g(y, x_seed=np.nan):
+def _inverse_g(y):
+    """x with g(x) = 1 - (1 - e^-x)/x = y, by Halley steps from x0 = 2y(1 - 0.4y)/(1 - y)."""
     if y <= 0.0:
         return 0.0
     x = 2.0 * y / (1.0 - y) * (1.0 - 0.4 * y)   # within ~10 % of the root for y in (0, 1)
-    if x_seed > 0.0:
-        x = x_seed                     # warm start from the neighbouring cell
-    for _ in range(50):
-        if x < 1e-6:
-            gx, dg = 0.5 * x, 0.5
+    for _ in range(30):
+        if x < 1e-4:
+            # series: g = x/2 - x^2/6 + x^3/24
+            f = x * (0.5 - x * (1.0 / 6.0 - x / 24.0)) - y
+            d1 = 0.5 - x / 3.0 + x * x / 8.0
+            d2 = -1.0 / 3.0 + x / 4.0
         else:
             e = math.exp(-x)
-            gx = 1.0 + (e - 1.0) / x
-            dg = (1.0 - e) / (x * x) - e / x
-        dx = (gx - y) / dg
+            om = -math.expm1(-x)
+            ix = 1.0 / x
+            f = 1.0 - om * ix - y
+            d1 = om * ix * ix - e * ix
+            d2 = e * ix + 2.0 * e * ix * ix - 2.0 * om * ix * ix * ix
+        den = 2.0 * d1 * d1 - f * d2
+        dx = 2.0 * f * d1 / den if den != 0.0 else f / d1
         xn = x - dx
         if xn <= 0.0:
             xn = 0.5 * x
@@ -206,7 +226,7 @@ def _inverse_g(y, x_seed=np.nan):
 
 
 @njit(nogil=True, cache=True)
-def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design, x_seed=np.nan):
+def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design):
     if mu_req <= 0.0:
         return 0.0
     if mu_req >= mu_design:
@@ -214,7 +234,7 @@ def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design
     if firm:
         return -fref * math.log(1.0 - mu_req / fmu)
     A = b * L * c / W + tphi
-    return _inverse_g(mu_req / A, x_seed) * K / L
+    return _inverse_g(mu_req / A) * K / L
 
 
 @njit(nogil=True, cache=True)
@@ -255,14 +275,14 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
             lf[i] = _NODATA
             continue
         L = _contact(z, r_, dl)
+        pz, integ = _p_and_integral(z, k1[i], n1[i], k2[i], n2[i], d[i])
         mu_soil = 0.0
         if isimp:
             mu_soil = nan
         elif not isfirm:
-            mu_soil = b_ * _integral(z, k1[i], n1[i], k2[i], n2[i], d[i]) / W / Na
+            mu_soil = b_ * integ / W / Na
             if bull_a != 0.0:
                 mu_soil += bull_a * (z / r_) ** 2 / Na
-        pz = _pressure(z, k1[i], n1[i], k2[i], n2[i], d[i])
         pz_ex = (not isfirm) and math.isfinite(pmax[i]) and pz > pmax[i]
         tphi = math.tan(phi[i])
         ci = c[i]
@@ -303,7 +323,7 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         weight = W * 2.0 * Na
         vref = vn if vn > 0.5 * _KPH else 0.5 * _KPH
         out[9, i] = 100.0 * (et * Pw / (weight * vref) - mu_soil - muv)
-        cos_t = math.cos(math.atan(g))
+        cos_t = 1.0 / math.sqrt(1.0 + g * g)
         wn = weight * cos_t
         v_wu = min(et * Pw / (wn * mu_up), vx) if mu_up > 0.0 else vx
         v_up = v_wu * (1.0 - s_up)

@@ -297,12 +297,22 @@ def prepare_output_dir(out_dir: Path, overwrite: bool, intermediates: bool, quic
     return names
 
 
+#: GDAL block cache for a run [MB]: GDAL's default (5 % of RAM) lets dirty output blocks pile up
+#: with the theatre's size; a fixed cache keeps memory bounded by chunks.
+GDAL_CACHE_MB = 256
+
+
 def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, progress=True,
                  scheduler="threads", intermediates=None, io_only=False) -> dict:
     """Map a theatre: read and align inputs, evaluate the model, write outputs atomically.
 
     Returns the manifest (also written to ``manifest.json``).
     """
+    with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_MB * 2**20):
+        return _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermediates, io_only)
+
+
+def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermediates, io_only):
     t0 = time.perf_counter()
     timings = {}
     chunks = int(chunks or run.config.chunks)

@@ -17,7 +17,8 @@ from .soil.database import S_TOLERANCE, Z_REF_M
 
 # columns of the packed row table
 _S, _N, _CSS, _PHISS, _KSS, _CRS, _PHIRS, _KRS, _N2, _PMAX, _KC, _KPHI, _KC2, _KPHI2 = range(14)
-_NCOL = 14
+_PKC, _PKPHI, _PKC2, _PKPHI2 = range(14, 18)     # k * z_ref^n of each modulus (pressure at z_ref)
+_NCOL = 18
 _KPA = 1.0e3
 
 
@@ -31,8 +32,10 @@ def tables(db):
     for col, key in ((_N, "n"), (_CSS, "c_ss"), (_PHISS, "phi_ss"), (_KSS, "K_ss"), (_CRS, "c_rs"),
                      (_PHIRS, "phi_rs"), (_KRS, "K_rs"), (_N2, "n2"), (_PMAX, "pmax")):
         rows[:, col] = db._values[key]
-    for col, key in ((_KC, "kc"), (_KPHI, "kphi"), (_KC2, "kc2"), (_KPHI2, "kphi2")):
+    for col, pcol, key in ((_KC, _PKC, "kc"), (_KPHI, _PKPHI, "kphi"), (_KC2, _PKC2, "kc2"),
+                           (_KPHI2, _PKPHI2, "kphi2")):
         rows[:, col] = db._moduli[key][0]
+        rows[:, pcol] = db._moduli[key][2]
     # slot (0..14) per raster code, per-class start / count / S range / Gs
     slot_of_code = np.full(256, -1, np.int64)
     for i, name in enumerate(USCS_CLASSES):
@@ -53,15 +56,13 @@ def _lin(rows, j, j1, t, col):
 
 
 @njit(nogil=True, cache=True)
-def _mod(rows, j, j1, t, kcol, ncol, zref):
+def _mod(rows, j, j1, t, kcol, pcol, zref_n):
+    """Modulus interpolated through the pressure at z_ref; ``zref_n`` = z_ref^(interpolated n)."""
     if t == 0.0:
         return rows[j, kcol]
     if t == 1.0:
         return rows[j1, kcol]
-    pa = rows[j, kcol] * zref ** rows[j, ncol]
-    pb = rows[j1, kcol] * zref ** rows[j1, ncol]
-    n_i = rows[j, ncol] * (1.0 - t) + rows[j1, ncol] * t
-    return (pa * (1.0 - t) + pb * t) / zref ** n_i
+    return (rows[j, pcol] * (1.0 - t) + rows[j1, pcol] * t) / zref_n
 
 
 @njit(nogil=True, cache=True)
@@ -120,10 +121,12 @@ def soil_kernel(cls, w, rho, temp, depth, rows, slot_of_code, start, count, smin
         t = min(max(t, 0.0), 1.0)
         n1 = _lin(rows, j, j1, t, 1)
         n2 = _lin(rows, j, j1, t, 8)
-        kc = _mod(rows, j, j1, t, 10, 1, zref)
-        kphi = _mod(rows, j, j1, t, 11, 1, zref)
-        kc2 = _mod(rows, j, j1, t, 12, 8, zref)
-        kphi2 = _mod(rows, j, j1, t, 13, 8, zref)
+        zn1 = zref ** n1 if 0.0 < t < 1.0 else 1.0
+        zn2 = zref ** n2 if 0.0 < t < 1.0 else 1.0
+        kc = _mod(rows, j, j1, t, 10, 14, zn1)
+        kphi = _mod(rows, j, j1, t, 11, 15, zn1)
+        kc2 = _mod(rows, j, j1, t, 12, 16, zn2)
+        kphi2 = _mod(rows, j, j1, t, 13, 17, zn2)
         if bernstein:
             k1 = kphi * 1e3
             k2 = kphi2 * 1e3
