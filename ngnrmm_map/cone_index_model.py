@@ -37,7 +37,7 @@ import numpy as np
 from . import codes
 from .config import ModelOptions, VehicleConfig
 from .errors import ConfigError
-from .model import Gear, vehicle_speed_and_go
+from .model import Gear, surface_classes, vehicle_speed_and_go
 from .physics import cone_index as ci
 from .physics.mobility import SLIP_ITERATIONS, traction_limited_slope_pct
 from .physics.shear import firm_surface_traction_coef
@@ -176,14 +176,7 @@ def evaluate_cells_ci(class_index, moisture_pct, temperature_c, gear: Gear, vehi
     cls = np.broadcast_to(cls, shape)
 
     soil = (cls >= 1) & (cls <= len(codes.USCS_CLASSES))
-    firm_nonsoil = np.zeros(shape, bool)
-    impassable = np.zeros(shape, bool)
-    for name, behaviour in options.non_soil.items():
-        m = cls == codes.CLASS_INDEX[name]
-        if behaviour == "firm":
-            firm_nonsoil |= m
-        else:
-            impassable |= m
+    firm_nonsoil, impassable = surface_classes(cls, options)
     frozen = soil & is_frozen(temp, options.frozen_below_c)
     firm = firm_nonsoil | frozen
     soft = soil & ~frozen

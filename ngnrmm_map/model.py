@@ -141,16 +141,7 @@ def soil_from_database(db, class_index, moisture_pct, dry_density_g_cm3, tempera
     c, phi, K = mix_shear_by_tread(lug_fraction, p["c_ss"] * KPA, np.radians(p["phi_ss"]), p["K_ss"],
                                    p["c_rs"] * KPA, np.radians(p["phi_rs"]), p["K_rs"])
 
-    name_of = {code: name for code, name in codes.DEFAULT_USCS_CODES.items()}
-    firm_nonsoil = np.zeros(shape, bool)
-    impassable = np.zeros(shape, bool)
-    for name, behaviour in options.non_soil.items():
-        m = cls == codes.CLASS_INDEX[name]
-        if behaviour == "firm":
-            firm_nonsoil |= m
-        else:
-            impassable |= m
-    del name_of
+    firm_nonsoil, impassable = surface_classes(cls, options)
     frozen = soil & is_frozen(temp, options.frozen_below_c)
     known = soil | firm_nonsoil | impassable
     finite_state = np.isfinite(w) & np.isfinite(rho) & np.isfinite(temp) & ~np.isnan(depth)
@@ -159,6 +150,20 @@ def soil_from_database(db, class_index, moisture_pct, dry_density_g_cm3, tempera
         k1=k1, n1=p["n"], k2=k2, n2=n2, layer_depth=depth_eff, c=c, phi=phi, K=K,
         pmax=p["pmax"] * KPA, firm=firm_nonsoil | frozen, impassable=impassable, valid=valid,
         extrapolated=np.asarray(p["extrapolated"], bool) & soil & ~frozen & valid, saturation=sat)
+
+
+def surface_classes(cls, options: ModelOptions):
+    """Masks of the non-soil classes that are firm surfaces and of those that are impassable."""
+    cls = np.asarray(cls)
+    firm = np.zeros(cls.shape, bool)
+    impassable = np.zeros(cls.shape, bool)
+    for name, behaviour in options.non_soil.items():
+        m = cls == codes.CLASS_INDEX[name]
+        if behaviour == "firm":
+            firm |= m
+        else:
+            impassable |= m
+    return firm, impassable
 
 
 def _k_for_width(kc, kphi, width, options):

@@ -808,7 +808,7 @@ def write_readme(path, *, seed, grid, mgrid, codes, valid, info, stats, table,
         rows.append(f"| {name} | {CLASS_CODE[name]} | {k} | {100.0 * k / n:.2f} | {lo:g}-{hi:g} "
                     f"| {med:g} ({p10:g}-{p90:g}), {src} | {'-' if gs is None else f'{gs:g}'} |")
     frac = lambda names: 100.0 * sum(int((codes == CLASS_CODE[c]).sum()) for c in names) / n  # noqa: E731
-    b, mb = grid.transform, mgrid.transform
+    mb = mgrid.transform
     w, so, e, no = array_bounds(grid.height, grid.width, grid.transform)
     ranges = "\n".join(f"| `{k}` | {v[0]:.2f} | {v[1]:.2f} | {v[2]:.2f} | {v[3]} |"
                         for k, v in stats.items())

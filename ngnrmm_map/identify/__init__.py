@@ -22,14 +22,13 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import pandas as pd
 
 from ..codes import CLASS_INDEX, USCS_CLASSES, canonical_class
 from ..errors import DatabaseError, InputError, OutputExistsError
-from ..soil.database import REQUIRED_COLUMNS, TEXT_COLUMNS, SoilDatabase
+from ..soil.database import REQUIRED_COLUMNS, SoilDatabase
 from ..soil.state import degree_of_saturation
 from .bevameter import FitError, reduce_plate_table, reduce_shear_table
 from .vehicle_sensor import (ASSUMPTIONS, RunningGear, identify, mu_soil_coast_down, mu_soil_from_power,

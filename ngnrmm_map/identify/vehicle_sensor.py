@@ -46,7 +46,6 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -238,7 +237,7 @@ def summarise(samples: dict, gear: RunningGear) -> dict:
     equivalents k_i z_ref^(n_i - n_mean), as the database's R03), ``pmax_kPa``,
     ``contact_length_m`` and ``rut_depth_m`` (mean).
     """
-    n, k, z, L = samples["n"], samples["k_kN_m_n2"], samples["z_m"], samples["L_m"]
+    n, k, z = samples["n"], samples["k_kN_m_n2"], samples["z_m"]
     n_mean, n_std = _stats(n)
     k_mean, k_std = _stats(k)
     z_mean = float(np.mean(z))
