@@ -170,11 +170,14 @@ def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d):
         else:
             lo = u
         un = u - f / df if df > 0.0 else lo - 1.0
+        newton = True
         if not (lo < un < hi) or abs(2.0 * f) > abs(dx_old * df):
             un = 0.5 * (lo + hi)
+            newton = False
         dx_old = abs(un - u)
         u = un
-        if dx_old < 1e-10 or hi - lo < 1e-12:
+        # a Newton step below 1e-6 leaves an error ~ step^2 < 1e-11: no need to evaluate again
+        if (newton and dx_old < 1e-6) or hi - lo < 1e-12:
             break
     return math.exp(u), False
 
@@ -219,7 +222,8 @@ def _inverse_g(y):
         xn = x - dx
         if xn <= 0.0:
             xn = 0.5 * x
-        if abs(xn - x) <= 1e-12 * max(1.0, x):
+        # Halley converges cubically: a relative step below 1e-5 leaves an error ~ 1e-15
+        if abs(xn - x) <= 1e-5 * max(1.0, x):
             return xn
         x = xn
     return x

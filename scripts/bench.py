@@ -7,7 +7,8 @@
 2. the I/O floor: the same run with the physics replaced by copying inputs into the outputs
    (same readers, chunking, threads, writers and COG conversion);
 3. the full ``run``;
-4. the per-cell work alone (database lookup + fused kernel) on in-memory arrays, one thread;
+4. the per-cell work alone (database lookup + fused kernel) on in-memory arrays (a window of
+   the same theatre), one thread, best of three;
 5. prints a table and, as its last line, one JSON object: cells, io_floor_s, pipeline_s, ratio,
    kernel_mcells_per_s_per_core, peak_rss_mb (of the full run), and more.
 
@@ -121,9 +122,13 @@ class RssSampler:
         self.peak = max(self.peak, self.proc.memory_info().rss)
 
 
-def kernel_rate(n=2_000_000, seed=0):
-    """Cells per second per core of the per-cell work (lookup + kernel), single thread."""
-    from numba import set_num_threads  # noqa: F401 - the kernel is serial; one thread here
+def kernel_rate(folder: Path, side=1024):
+    """Cells per second per core of the per-cell work on in-memory arrays, one thread.
+
+    The arrays are a ``side`` x ``side`` window of the generated theatre (spatially coherent, as
+    real inputs are); slope by numpy gradient. Returns (lookup + kernel, kernel only, lookup only).
+    """
+    import rasterio
 
     from ngnrmm_map.config import load_vehicle
     from ngnrmm_map.model import Gear, evaluate_cells, soil_from_database
@@ -131,19 +136,27 @@ def kernel_rate(n=2_000_000, seed=0):
 
     db = SoilDatabase.from_csv(REPO / "configs/st_database.csv")
     g = Gear.from_vehicle(load_vehicle(REPO / "configs/vehicles/light_utility_4x4.yaml"))
-    rng = np.random.default_rng(seed)
-    cls = rng.choice(list(range(1, 16)) + [20, 21], n)
-    w, rho = rng.uniform(3, 45, n), rng.uniform(1.1, 1.7, n)
-    temp, depth, grade = rng.uniform(0, 10, n), rng.uniform(0.1, 2.5, n), rng.uniform(0, 0.5, n)
-    m = 20000
-    s = soil_from_database(db, cls[:m], w[:m], rho[:m], temp[:m], depth[:m], g.width, g.lug_fraction)
-    evaluate_cells(s, g, grade[:m])                                       # compile / warm up
-    t0 = time.perf_counter()
-    s = soil_from_database(db, cls, w, rho, temp, depth, g.width, g.lug_fraction)
-    t1 = time.perf_counter()
-    evaluate_cells(s, g, grade)
-    t2 = time.perf_counter()
-    return n / (t2 - t0) / 1e6, n / (t2 - t1) / 1e6, n / (t1 - t0) / 1e6
+    win = ((0, side), (0, side))
+
+    def rd(name):
+        with rasterio.open(folder / name) as ds:
+            return ds.read(1, window=win).astype(np.float64)
+
+    cls = rd("uscs.tif").astype(np.int64)
+    w, rho, temp, depth = rd("moisture_pct.tif"), rd("dry_density_g_cm3.tif"), rd("temperature_c.tif"), rd("layer_depth_m.tif")
+    grade = np.hypot(*np.gradient(rd("dem.tif"), 10.0))
+    n = cls.size
+    s = soil_from_database(db, cls[:64], w[:64], rho[:64], temp[:64], depth[:64], g.width, g.lug_fraction)
+    evaluate_cells(s, g, grade[:64])                                       # compile / warm up
+    best = (np.inf, np.inf)
+    for _ in range(3):                                                     # best of three: noisy machines
+        t0 = time.perf_counter()
+        s = soil_from_database(db, cls, w, rho, temp, depth, g.width, g.lug_fraction)
+        t1 = time.perf_counter()
+        evaluate_cells(s, g, grade)
+        t2 = time.perf_counter()
+        best = (min(best[0], t1 - t0), min(best[1], t2 - t1))
+    return n / sum(best) / 1e6, n / best[1] / 1e6, n / best[0] / 1e6
 
 
 def main(argv=None):
@@ -178,7 +191,7 @@ def main(argv=None):
             man = run_pipeline(run, out_dir=work / "run", overwrite=True, progress=False)
             res["pipeline_s"] = round(time.perf_counter() - t, 2)
     res["ratio"] = round(res["pipeline_s"] / res["io_floor_s"], 3)
-    total, kern, lookup = kernel_rate()
+    total, kern, lookup = kernel_rate(work)
     res["kernel_mcells_per_s_per_core"] = round(total, 3)
     res["wheel_kernel_only_mcells_per_s"] = round(kern, 3)
     res["soil_lookup_only_mcells_per_s"] = round(lookup, 3)
