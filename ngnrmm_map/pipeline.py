@@ -190,6 +190,23 @@ class _WindowWriter:
             self.ds.write(data, 1, window=win)
 
 
+class _StackSink:
+    """A dask ``store`` target for the stacked chunk: writes each output and accumulates stats."""
+
+    def __init__(self, field_targets, idx, acc, lock, shape):
+        self.field_targets, self.idx, self.acc, self.lock = field_targets, idx, acc, lock
+        self.shape = shape
+        self.ndim = 3
+        self.dtype = np.dtype("float32")
+
+    def __setitem__(self, key, value):
+        _, rows, cols = key
+        for field, target in self.field_targets:
+            target[(rows, cols)] = value[self.idx[field]]
+        with self.lock:
+            self.acc.add(value)
+
+
 def _cast_for(spec: OutputSpec):
     if spec.dtype == "uint8":
         def cast(v):
@@ -356,31 +373,22 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
             datasets.append(ds)
             targets.append(_WindowWriter(ds, lock, _cast_for(spec)))
             sources.append(stack[idx[spec.field]])
-        # Summary statistics ride along in the same pass over the data.
-        go_a = stack[idx["go"]]
-        smg_a = stack[idx["speed_kph"]]
-        lf_a = stack[idx["limiting_factor"]]
-        stats_graph = {
-            "valid_cells": da.isfinite(go_a).sum(),
-            "go_cells": (go_a == 1).sum(),
-            "smg_min_go": da.nanmin(da.where(go_a == 1, smg_a, np.nan)),
-            "smg_max": da.nanmax(smg_a),
-            "smg_mean_go": da.nanmean(da.where(go_a == 1, smg_a, np.nan)),
-            "limiting_counts": da.bincount(da.where(da.isfinite(go_a), lf_a, 0).astype(np.int64).ravel(), minlength=256),
-            "db_extrapolated_cells": (stack[idx["db_extrapolated"]] == 1).sum(),
-            "pz_extrapolated_cells": (stack[idx["pz_extrapolated"]] == 1).sum(),
-        }
-        if run.model.name == CI:
-            stats_graph["go_50_cells"] = (stack[idx["go_50_passes"]] == 1).sum()
+        # One store target takes each chunk's whole stack: it writes every output window and adds
+        # the chunk to the summary, so a chunk is released as soon as it is written (no
+        # reductions in the graph holding chunks back).
+        ci = run.model.name == CI
+        acc = _Stats(idx, ci)
+        field_targets = [(spec.field, t) for spec, t in zip(specs, targets)]
         t1 = time.perf_counter()
         if is_distributed(scheduler):
-            stats = _compute_distributed(stack, idx, [(spec.field, t) for spec, t in zip(specs, targets)],
-                                         scheduler, progress, "go_50_cells" in stats_graph)
+            stats = _compute_distributed(stack, idx, field_targets, scheduler, progress, ci)
         else:
-            stored = da.store(sources, targets, lock=False, compute=False)
+            sink = _StackSink(field_targets, idx, acc, lock, stack.shape)
+            stored = da.store(stack, sink, lock=False, compute=False)
             bar = _progress_bar() if progress else nullcontext()
             with bar, dask.config.set(scheduler=scheduler), np.errstate(all="ignore"):
-                _, stats = dask.compute(stored, stats_graph)
+                dask.compute(stored)
+            stats = acc.result()
         for ds in datasets:
             ds.close()
         timings["compute_write_s"] = time.perf_counter() - t1
