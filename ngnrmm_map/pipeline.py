@@ -240,9 +240,12 @@ def _blocksize(chunks):
 def _to_cog(tmp_tif: Path, dst: Path, spec: OutputSpec, grid: Grid):
     # 256-px tiles for small theatres so that they still get an overview level
     block = 256 if max(grid.shape) <= 4096 else 512
-    rio_copy(str(tmp_tif), str(dst), driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=block,
-             OVERVIEWS="AUTO", RESAMPLING=spec.resampling, OVERVIEW_RESAMPLING=spec.resampling,
-             BIGTIFF="IF_SAFER", NUM_THREADS="ALL_CPUS")
+    # a small block cache: the copy streams tile by tile, and a large cache only lets the
+    # overview pass hold more of the full-resolution raster
+    with rasterio.Env(GDAL_CACHEMAX=COG_CACHE_MB * 2**20):
+        rio_copy(str(tmp_tif), str(dst), driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=block,
+                 OVERVIEWS="AUTO", RESAMPLING=spec.resampling, OVERVIEW_RESAMPLING=spec.resampling,
+                 BIGTIFF="IF_SAFER", NUM_THREADS="ALL_CPUS")
 
 
 # --------------------------------------------------------------------------- the run
@@ -317,6 +320,7 @@ def prepare_output_dir(out_dir: Path, overwrite: bool, intermediates: bool, quic
 #: GDAL block cache for a run [MB]: GDAL's default (5 % of RAM) lets dirty output blocks pile up
 #: with the theatre's size; a fixed cache keeps memory bounded by chunks.
 GDAL_CACHE_MB = 256
+COG_CACHE_MB = 64
 
 
 def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, progress=True,
