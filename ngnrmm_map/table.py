@@ -32,6 +32,15 @@ PREDICTED_COLUMNS = ("sinkage_m", "motion_resistance_coef", "traction_coef", "dp
                      "limiting_factor")
 #: Also computed for validate: per-wheel torque (gross thrust x radius) and max slope (min of both).
 EXTRA_COLUMNS = ("torque_Nm", "max_slope_pct", "normal_load_N")
+_REPO_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def default_config_path(name: str) -> Path:
+    """``configs/<name>`` in the working folder if it is there, else the project's own copy."""
+    local = Path("configs") / name
+    return local if local.exists() else _REPO_CONFIGS / name
+
+
 DEFAULT_DATABASE = Path("configs/st_database.csv")
 DEFAULT_VEHICLES = Path("configs/vehicles")
 
@@ -243,11 +252,11 @@ def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_co
         options = options.model_copy(update={"name": model_name})
     db = None
     if "uscs" in df.columns and options.name != "cone_index":
-        dbp = Path(database) if database else DEFAULT_DATABASE
+        dbp = Path(database) if database else default_config_path("st_database.csv")
         if not dbp.exists():
             raise InputError("soil database not found (pass --database)", path=dbp, layer="database")
         db = SoilDatabase.from_csv(dbp)
-    res = predict_frame(df, db=db, vehicles_dir=Path(vehicles_dir) if vehicles_dir else DEFAULT_VEHICLES,
+    res = predict_frame(df, db=db, vehicles_dir=Path(vehicles_dir) if vehicles_dir else default_config_path("vehicles"),
                         options=options, source=str(src))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")

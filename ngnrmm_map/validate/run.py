@@ -15,6 +15,7 @@ import yaml
 from ..config import ModelOptions, load_model_options
 from ..errors import InputError, OutputExistsError
 from ..soil.database import SoilDatabase
+from ..table import default_config_path
 from .core import extension_specs, validate_frame
 from .report import write_report
 
@@ -57,11 +58,11 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
     options = load_model_options(model_config) if model_config else ModelOptions()
     db = None
     if "uscs" in df.columns:
-        dbp = Path(database) if database else Path("configs/st_database.csv")
+        dbp = Path(database) if database else default_config_path("st_database.csv")
         if not dbp.exists():
             raise InputError("soil database not found (pass --database)", path=dbp, layer="database")
         db = SoilDatabase.from_csv(dbp)
-    vdir = Path(vehicles_dir) if vehicles_dir else Path("configs/vehicles")
+    vdir = Path(vehicles_dir) if vehicles_dir else default_config_path("vehicles")
     base_options = options
     step_results, plots = [], []
     for _ in range(max(1, steps)):
