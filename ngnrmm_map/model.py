@@ -246,9 +246,8 @@ def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(),
 
         report = gear.design_slip if slip is None else slip
         bull = sum(e.get("parameters", {}).get("a", 0.0) for e in extensions or () if e["name"] == "bulldozing")
-        res = run_wheel_kernel(soil, gear, G, report, bull)
-        valid = np.isfinite(res["sinkage_m"])
-        return _mask_invalid(_empirical(res, extensions, covariates, res["sinkage_m"], gear), valid)
+        res = run_wheel_kernel(soil, gear, G, report, bull)   # already NaN / 255 where invalid
+        return _empirical(res, extensions, covariates, res["sinkage_m"], gear)
     theta = np.arctan(G)
     cos_t = np.cos(theta)
     # Sinkage and the shear/resistance coefficients use the static wheel load W/(2N). On a slope
