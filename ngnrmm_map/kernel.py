@@ -35,6 +35,7 @@ _LF_NON_SOIL = LIMITING_CODE["non_soil"]
 _LF_BRAKING = LIMITING_CODE["braking"]
 _NODATA = UINT8_NODATA
 _Z_FLOOR = 1e-9
+_LN_Z_FLOOR = math.log(_Z_FLOOR)
 _KPH = 1.0 / 3.6
 
 #: Output columns of the kernel, in order.
@@ -95,7 +96,7 @@ def _p_and_integral(z, k1, n1, k2, n2, d):
         p = k1 * d1 + k2 * (z2 - d2)
         return p, (k1 * d1 * d / (n1 + 1.0) + (k1 * d1 - k2 * d2) * (z - d)
                    + k2 * (z2 * z - d2 * d) / (n2 + 1.0))
-    p = k1 * z ** n1
+    p = k1 * math.exp(n1 * math.log(z))
     return p, p * z / (n1 + 1.0)
 
 
@@ -105,7 +106,7 @@ def _capacity(z, b, R, delta, k1, n1, k2, n2, d):
 
 
 @njit(nogil=True, cache=True)
-def _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1):
+def _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb):
     """ln(b L p) at u = ln z and its derivative in u (no pow in the first layer)."""
     z = math.exp(u)
     D = z + delta
@@ -119,41 +120,52 @@ def _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1):
         zn2 = math.exp(n2 * u)
         dn2 = d ** n2
         p = k1 * d ** n1 + k2 * (zn2 - dn2)
-        return math.log(b) + 0.5 * math.log(L2) + math.log(p), dl + k2 * n2 * zn2 / p
+        return lnb + 0.5 * math.log(L2) + math.log(p), dl + k2 * n2 * zn2 / p
     return lnb_k1 + 0.5 * math.log(L2) + n1 * u, dl + n1
 
 
 @njit(nogil=True, cache=True)
-def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d):
-    """(z, buried) for one wheel: b L(z) p(z) = W (see the module docstring).
-
-    Safeguarded Newton on ln z (rtsafe, Numerical Recipes 9.4): a bisection step whenever Newton
-    would leave the bracket or fails to halve the step (the layer interface is a kink).
-    """
+def gear_constants(W, b, R, delta):
+    """Per-gear logarithms the sinkage solve needs (computed once per gear, not per cell)."""
     zmax = R - delta
     if zmax < 2.0 * _Z_FLOOR:
         zmax = 2.0 * _Z_FLOOR
+    Ld2 = 2.0 * R * delta - delta * delta
+    half_ld2 = 0.5 * math.log(Ld2) if Ld2 > 0.0 else np.nan
+    lnW = math.log(W) if W > 0.0 else -np.inf
+    return zmax, math.log(zmax), lnW, math.log(b), 0.5 * math.log(2.0 * R), half_ld2
+
+
+@njit(nogil=True, cache=True)
+def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d):
+    """(z, buried) for one wheel: b L(z) p(z) = W (see the module docstring)."""
+    zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = gear_constants(W, b, R, delta)
+    return _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r, half_ld2)
+
+
+@njit(nogil=True, cache=True)
+def _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r, half_ld2):
+    """Safeguarded Newton on ln z (rtsafe, Numerical Recipes 9.4): a bisection step whenever Newton
+    would leave the bracket or fails to halve the step (the layer interface is a kink)."""
     if W <= 0.0:
         return 0.0, False
-    lo, hi = math.log(_Z_FLOOR), math.log(zmax)
-    lnW = math.log(W)
-    lnb_k1 = math.log(b * k1)
-    if _lncap(hi, b, R, delta, k1, n1, k2, n2, d, lnb_k1)[0] < lnW:
+    lo, hi = _LN_Z_FLOOR, lnzmax
+    lnb_k1 = lnb + math.log(k1)
+    if _lncap(hi, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb)[0] < lnW:
         return zmax, True
     # closed-form seeds: rigid (L ~ sqrt(2 R z)) and deflected (L ~ L(delta)); the true root is
     # below both, so take the smaller
-    u = (lnW - lnb_k1 - 0.5 * math.log(2.0 * R)) / (n1 + 0.5)
-    Ld2 = 2.0 * R * delta - delta * delta
-    if Ld2 > 0.0:
-        uf = (lnW - lnb_k1 - 0.5 * math.log(Ld2)) / n1
+    u = (lnW - lnb_k1 - half_l2r) / (n1 + 0.5)
+    if half_ld2 == half_ld2:
+        uf = (lnW - lnb_k1 - half_ld2) / n1
         if uf < u:
             u = uf
     # which layer holds the root: bracket on that side of the interface (a kink for Newton)
     if d < zmax and d > _Z_FLOOR:
         ud = math.log(d)
-        if _lncap(ud, b, R, delta, k1, n1, k2, n2, d, lnb_k1)[0] < lnW:
+        if _lncap(ud, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb)[0] < lnW:
             lo = ud
-            u2 = (lnW - math.log(b * k2) - 0.5 * math.log(2.0 * R)) / (n2 + 0.5)
+            u2 = (lnW - lnb - math.log(k2) - half_l2r) / (n2 + 0.5)
             u = u2 if lo < u2 < hi else 0.5 * (lo + hi)
         else:
             hi = ud
@@ -161,7 +173,7 @@ def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d):
         u = 0.5 * (lo + hi)
     dx_old = hi - lo
     for _ in range(80):
-        f, df = _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1)
+        f, df = _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb)
         f -= lnW
         if abs(f) < 1e-13:
             break
@@ -252,7 +264,10 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
     n = k1.size
     nan = np.nan
     # no warm starts from neighbouring cells: each cell's result depends on that cell only, so
-    # outputs do not depend on chunking or scheduler
+    # outputs do not depend on chunking or scheduler. Gear logarithms are cached while the gear
+    # does not change (always, in a map).
+    gW, gb, gR, gd = np.nan, np.nan, np.nan, np.nan
+    zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for i in range(n):
         r_ = _pick(R, i)
         b_ = _pick(b, i)
@@ -269,7 +284,11 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         z = 0.0
         buried = False
         if not (isfirm or isimp):
-            z, buried = sinkage_cell(W, b_, r_, dl, k1[i], n1[i], k2[i], n2[i], d[i])
+            if W != gW or b_ != gb or r_ != gR or dl != gd:
+                gW, gb, gR, gd = W, b_, r_, dl
+                zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = gear_constants(W, b_, r_, dl)
+            z, buried = _sinkage(W, b_, r_, dl, k1[i], n1[i], k2[i], n2[i], d[i], zmax, lnzmax, lnW, lnb,
+                                 half_l2r, half_ld2)
         ok = valid[i] and math.isfinite(z)
         if not ok:
             for j in range(out.shape[0]):
@@ -291,8 +310,9 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         tphi = math.tan(phi[i])
         ci = c[i]
         Ki = K[i]
-        mu_rep = _mu_t(slip[i] if slip.size > 1 else slip[0], L, b_, W, ci, tphi, Ki, isfirm, fm, fr)
+        s_rep = slip[i] if slip.size > 1 else slip[0]
         mu_des = _mu_t(idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr)
+        mu_rep = mu_des if s_rep == idz else _mu_t(s_rep, L, b_, W, ci, tphi, Ki, isfirm, fm, fr)
         dp = mu_rep - mu_soil - muv
         nwl = 2.0 * Na if has_power else 1.0
         out[0, i] = z
