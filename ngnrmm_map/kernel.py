@@ -8,7 +8,7 @@ every core. Solves are seeded with closed forms and polished by safeguarded Newt
 * sinkage: for a rigid wheel at small sinkage b sqrt(2 R z) k z^n = W gives
   z = (W / (b k sqrt(2R)))^(1/(n+1/2)); with tire deflection L ~ sqrt(2 R delta) gives
   z = (W / (b k L))^(1/n). The smaller is an upper start (the true contact is longer than either
-  approximation), Newton on ln z with a bisection bracket finishes to 1e-13 in ln z.
+  approximation), Halley/Newton steps on ln z with a bisection bracket finish to ~1e-11 in ln z.
 * operating slip: with uniform pressure the traction coefficient is A g(x), x = i L / K,
   g(x) = 1 - (1 - e^-x)/x, A = b L c / W + tan(phi); the slip inverts g by Newton from
   x0 = 2y(1 - 0.4y)/(1 - y) (within ~10 % over (0, 1)) by Halley steps; firm surfaces invert their
@@ -114,14 +114,21 @@ def _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb):
         D = R
     L2 = 2.0 * R * D - D * D
     if L2 <= 0.0:
-        return -1e300, 1.0
-    dl = z * (R - D) / L2 if D < R else 0.0      # d ln L / du
+        return -1e300, 1.0, 0.0
+    if D < R:
+        a = R - D
+        dl = z * a / L2                              # d ln L / du
+        ddl = dl - z * z / L2 - 2.0 * dl * dl        # d^2 ln L / du^2
+    else:
+        dl = 0.0
+        ddl = 0.0
     if z > d:
         zn2 = math.exp(n2 * u)
         dn2 = d ** n2
         p = k1 * d ** n1 + k2 * (zn2 - dn2)
-        return lnb + 0.5 * math.log(L2) + math.log(p), dl + k2 * n2 * zn2 / p
-    return lnb_k1 + 0.5 * math.log(L2) + n1 * u, dl + n1
+        q = k2 * n2 * zn2 / p
+        return lnb + 0.5 * math.log(L2) + math.log(p), dl + q, ddl + q * (n2 - q)
+    return lnb_k1 + 0.5 * math.log(L2) + n1 * u, dl + n1, ddl
 
 
 @njit(nogil=True, cache=True)
@@ -173,7 +180,7 @@ def _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r
         u = 0.5 * (lo + hi)
     dx_old = hi - lo
     for _ in range(80):
-        f, df = _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb)
+        f, df, ddf = _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb)
         f -= lnW
         if abs(f) < 1e-13:
             break
@@ -181,14 +188,19 @@ def _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r
             hi = u
         else:
             lo = u
-        un = u - f / df if df > 0.0 else lo - 1.0
+        # Halley step (cubic convergence), Newton where its denominator is not safe
+        den = 2.0 * df * df - f * ddf
+        if df > 0.0 and den > df * df:
+            un = u - 2.0 * f * df / den
+        else:
+            un = u - f / df if df > 0.0 else lo - 1.0
         newton = True
         if not (lo < un < hi) or abs(2.0 * f) > abs(dx_old * df):
             un = 0.5 * (lo + hi)
             newton = False
         dx_old = abs(un - u)
         u = un
-        # a Newton step below 1e-6 leaves an error ~ step^2 < 1e-11: no need to evaluate again
+        # a step below 1e-6 leaves an error ~ step^2 < 1e-11: no need to evaluate again
         if (newton and dx_old < 1e-6) or hi - lo < 1e-12:
             break
     return math.exp(u), False
