@@ -158,15 +158,19 @@ def _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r
         return 0.0, False
     lo, hi = _LN_Z_FLOOR, lnzmax
     lnb_k1 = lnb + math.log(k1)
-    if _lncap(hi, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb)[0] < lnW:
-        return zmax, True
-    # closed-form seeds: rigid (L ~ sqrt(2 R z)) and deflected (L ~ L(delta)); the true root is
-    # below both, so take the smaller
+    # closed-form seeds: rigid (L ~ sqrt(2 R z)) and deflected (L ~ L(delta), one layer). The
+    # deflected seed is an upper bound of the first-layer root (the true contact is longer), so
+    # when it lies below z_max in the first layer the wheel cannot be buried and the check on
+    # z_max is skipped.
     u = (lnW - lnb_k1 - half_l2r) / (n1 + 0.5)
+    certain = False
     if half_ld2 == half_ld2:
         uf = (lnW - lnb_k1 - half_ld2) / n1
+        certain = uf < lnzmax and math.exp(uf) <= d
         if uf < u:
             u = uf
+    if not certain and _lncap(hi, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb)[0] < lnW:
+        return zmax, True
     # which layer holds the root: bracket on that side of the interface (a kink for Newton)
     if d < zmax and d > _Z_FLOOR:
         ud = math.log(d)
@@ -190,18 +194,20 @@ def _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r
             lo = u
         # Halley step (cubic convergence), Newton where its denominator is not safe
         den = 2.0 * df * df - f * ddf
+        tol = 1e-4                                   # Halley: error ~ step^3
         if df > 0.0 and den > df * df:
             un = u - 2.0 * f * df / den
         else:
             un = u - f / df if df > 0.0 else lo - 1.0
+            tol = 1e-6                               # Newton: error ~ step^2
         newton = True
         if not (lo < un < hi) or abs(2.0 * f) > abs(dx_old * df):
             un = 0.5 * (lo + hi)
             newton = False
         dx_old = abs(un - u)
         u = un
-        # a step below 1e-6 leaves an error ~ step^2 < 1e-11: no need to evaluate again
-        if (newton and dx_old < 1e-6) or hi - lo < 1e-12:
+        # a step below tol leaves an error below ~1e-11: no need to evaluate again
+        if (newton and dx_old < tol) or hi - lo < 1e-12:
             break
     return math.exp(u), False
 
