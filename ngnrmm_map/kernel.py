@@ -59,32 +59,6 @@ def _contact(z, R, delta):
 
 
 @njit(nogil=True, cache=True)
-def _pressure(z, k1, n1, k2, n2, d):
-    if z <= 0.0:
-        return 0.0
-    if z > d:
-        return k1 * d ** n1 + k2 * (z ** n2 - d ** n2)
-    return k1 * z ** n1
-
-
-@njit(nogil=True, cache=True)
-def _dpressure(z, k1, n1, k2, n2, d):
-    if z > d:
-        return k2 * n2 * z ** (n2 - 1.0)
-    return k1 * n1 * z ** (n1 - 1.0)
-
-
-@njit(nogil=True, cache=True)
-def _integral(z, k1, n1, k2, n2, d):
-    if z <= 0.0:
-        return 0.0
-    if z > d:
-        return (k1 * d ** (n1 + 1.0) / (n1 + 1.0) + (k1 * d ** n1 - k2 * d ** n2) * (z - d)
-                + k2 * (z ** (n2 + 1.0) - d ** (n2 + 1.0)) / (n2 + 1.0))
-    return k1 * z ** (n1 + 1.0) / (n1 + 1.0)
-
-
-@njit(nogil=True, cache=True)
 def _p_and_integral(z, k1, n1, k2, n2, d):
     """(p(z), integral_0^z p) of the two-layer law with one power per layer."""
     if z <= 0.0:
@@ -98,11 +72,6 @@ def _p_and_integral(z, k1, n1, k2, n2, d):
                    + k2 * (z2 * z - d2 * d) / (n2 + 1.0))
     p = k1 * math.exp(n1 * math.log(z))
     return p, p * z / (n1 + 1.0)
-
-
-@njit(nogil=True, cache=True)
-def _capacity(z, b, R, delta, k1, n1, k2, n2, d):
-    return b * _contact(z, R, delta) * _pressure(z, k1, n1, k2, n2, d)
 
 
 @njit(nogil=True, cache=True)
@@ -141,13 +110,6 @@ def gear_constants(W, b, R, delta):
     half_ld2 = 0.5 * math.log(Ld2) if Ld2 > 0.0 else np.nan
     lnW = math.log(W) if W > 0.0 else -np.inf
     return zmax, math.log(zmax), lnW, math.log(b), 0.5 * math.log(2.0 * R), half_ld2
-
-
-@njit(nogil=True, cache=True)
-def sinkage_cell(W, b, R, delta, k1, n1, k2, n2, d):
-    """(z, buried) for one wheel: b L(z) p(z) = W (see the module docstring)."""
-    zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = gear_constants(W, b, R, delta)
-    return _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r, half_ld2)
 
 
 @njit(nogil=True, cache=True)

@@ -15,7 +15,7 @@ from typing import Optional
 import numpy as np
 
 from . import codes
-from .config import GRAVITY, ModelOptions, VehicleConfig
+from .config import ModelOptions, VehicleConfig
 from .physics.mobility import (
     power_limited_slope_pct, power_limited_speed, solve_operating_slip, speed_made_good,
     traction_coef, traction_limited_slope_pct,
@@ -374,7 +374,7 @@ def _empirical(out, extensions, covariates, z, gear):
     if not any(e["name"] == "empirical" for e in extensions or ()):
         return out
     covariates.setdefault("sinkage_ratio", z / gear.radius)
-    for q, (_, corr, eps) in empirical_corrections(extensions, covariates).items():
+    for q, corr, eps in empirical_corrections(extensions, covariates):
         if q in out:
             out[q] = apply_empirical(out[q], corr, eps)
     return out
@@ -391,6 +391,3 @@ def _mask_invalid(out: dict, valid) -> dict:
             out[k] = np.where(valid, a.astype(float), np.nan)
     return out
 
-
-def vehicle_weight_N(v: VehicleConfig) -> float:
-    return v.mass_kg * GRAVITY

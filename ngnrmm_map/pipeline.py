@@ -15,6 +15,7 @@ import sys
 import threading
 import time
 import uuid
+import warnings
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -109,10 +110,11 @@ def map_extensions(options):
 
 
 def _check_range(a, lo, hi, layer, path, what):
-    finite = a[np.isfinite(a)]
-    if finite.size == 0:
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # an all-nodata chunk
+        amin, amax = float(np.nanmin(a)), float(np.nanmax(a))
+    if not np.isfinite(amin):
         return
-    amin, amax = float(finite.min()), float(finite.max())
     if (lo is not None and amin < lo) or (hi is not None and amax > hi):
         rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
         raise InputError(f"values out of physical range: found {amin:.4g}..{amax:.4g} {what}, expected {rng}",
@@ -128,16 +130,17 @@ def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, v
         return _ci_block(cls, w, rho, temp, grade, db=db, gear=gear, options=options, vehicle=vehicle)
     soil = soil_from_database(db, cls, w, rho, temp, depth, gear.width, gear.lug_fraction, options)
     soil.valid = soil.valid & np.isfinite(grade)
-    covariates = {"moisture_pct": w, "dry_density_g_cm3": rho, "temperature_C": temp,
-                  "layer_depth_m": depth, "pass_number": np.full(cls.shape, float(options.pass_number))}
+    covariates = None
+    if options.extensions:     # only extension terms read covariates
+        covariates = {"moisture_pct": w, "dry_density_g_cm3": rho, "temperature_C": temp,
+                      "layer_depth_m": depth, "pass_number": np.full(cls.shape, float(options.pass_number))}
     out = evaluate_cells(soil, gear, grade, extensions=options.extensions, covariates=covariates)
     stack = np.empty((len(BLOCK_FIELDS),) + cls.shape, dtype=np.float32)
     out["grade_pct"] = np.where(soil.valid, 100.0 * grade, np.nan)
     out["saturation"] = np.where(soil.valid, soil.saturation, np.nan)
     out["db_extrapolated"] = soil.extrapolated & soil.valid
     for i, f in enumerate(BLOCK_FIELDS):
-        key = {"db_extrapolated": "db_extrapolated"}.get(f, f)
-        stack[i] = out.get(key, np.nan)
+        stack[i] = out.get(f, np.nan)
     return stack
 
 

@@ -12,7 +12,6 @@ wheel_width_m, load_N`` (per wheel), ``tire_deflection_m`` (default 0), ``n_axle
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,8 +19,9 @@ import numpy as np
 import pandas as pd
 
 from . import codes
+from .atomic import check_output, write_csv_atomic
 from .config import ModelOptions, load_model_options, load_vehicle
-from .errors import ConfigError, InputError, OutputExistsError, UnknownSoilClassError
+from .errors import ConfigError, InputError, UnknownSoilClassError
 from .model import Gear, evaluate_cells, soil_from_database, soil_from_parameters
 from .soil.database import SoilDatabase
 
@@ -41,7 +41,6 @@ def default_config_path(name: str) -> Path:
     return local if local.exists() else _REPO_CONFIGS / name
 
 
-DEFAULT_DATABASE = Path("configs/st_database.csv")
 DEFAULT_VEHICLES = Path("configs/vehicles")
 
 
@@ -240,9 +239,7 @@ def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_co
     src = Path(conditions)
     if not src.exists():
         raise InputError("file not found", path=src, layer="conditions")
-    out = Path(out_csv)
-    if out.exists() and not overwrite:
-        raise OutputExistsError(f"output '{out}' exists; pass --overwrite to replace it")
+    out = check_output(out_csv, overwrite)
     try:
         df = pd.read_csv(src)
     except Exception as exc:  # noqa: BLE001 - pandas raises many types
@@ -258,12 +255,5 @@ def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_co
         db = SoilDatabase.from_csv(dbp)
     res = predict_frame(df, db=db, vehicles_dir=Path(vehicles_dir) if vehicles_dir else default_config_path("vehicles"),
                         options=options, source=str(src))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    try:
-        res.to_csv(tmp, index=False)
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    write_csv_atomic(out, res, overwrite=True, float_format=None)
     return len(res)

@@ -142,6 +142,7 @@ def vector_classes(path, grid: Grid, chunks: int, field: str = "USCS", vlayer=No
     """Rasterise a polygon soil map's class field onto the grid (chunk by chunk)."""
     import geopandas as gpd
     from rasterio.features import rasterize
+    from shapely import box
 
     path = Path(path)
     if not path.exists():
@@ -173,7 +174,7 @@ def vector_classes(path, grid: Grid, chunks: int, field: str = "USCS", vlayer=No
         t = grid.window_transform(r0, c0)
         x0, y1 = t.c, t.f
         x1, y0 = x0 + t.a * (c1 - c0), y1 + t.e * (r1 - r0)
-        idx = sindex.query(__import__("shapely").box(x0, y0, x1, y1))
+        idx = sindex.query(box(x0, y0, x1, y1))
         shapes = [(geoms[i], int(vals[i])) for i in idx]
         if not shapes:
             return np.zeros((r1 - r0, c1 - c0), np.uint8)

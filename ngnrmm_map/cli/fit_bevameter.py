@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from ..errors import NgnrmmError
+from .common import echo_warnings
 from .common import fail as _fail
 
 
@@ -41,22 +42,20 @@ def fit_bevameter(plates, shear, json_out, db_rows, pmax_kPa, fluff, n_boot, see
     Wong's equivalent k over plate sizes, spreads and confidence intervals to OUT.json.
     """
     try:
-        from ..identify import _check_out, fit_bevameter_files, write_csv_atomic, write_json_atomic
+        from ..atomic import check_output
+        from ..identify import fit_bevameter_files, write_results
 
-        _check_out(json_out, overwrite)
+        check_output(json_out, overwrite)
         if db_rows:
-            _check_out(db_rows, overwrite)
+            check_output(db_rows, overwrite)
         res, frame, warnings = fit_bevameter_files(
             plates, shear, fluff=fluff, pmax_kPa=pmax_kPa, n_boot=n_boot, seed=seed, shear_ring=shear_ring,
             db_rows=bool(db_rows), uscs=uscs, moisture_pct=moisture_pct, dry_density=dry_density,
             source=source, test_set=test_set, database=database)
-        if frame is not None:
-            write_csv_atomic(db_rows, frame, overwrite=True)
-        write_json_atomic(json_out, res, overwrite=True)
+        write_results(json_out, res, db_rows, frame)
     except NgnrmmError as exc:
         _fail(exc)
-    for w in warnings:
-        click.echo(f"warning: {w}", err=True)
+    echo_warnings(warnings)
     b = res["bekker"]
     click.echo(f"{len(res['runs'])} runs, {len(res['sizes'])} plate sizes: Bekker n {b['n']:.3f}, "
                f"kc {b['kc_kN_m_n1']:.4g} kN/m^(n+1), kphi {b['kphi_kN_m_n2']:.4g} kN/m^(n+2), "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from ..errors import NgnrmmError
+from .common import echo_warnings
 from .common import fail as _fail
 
 
@@ -49,11 +50,12 @@ def identify(runs, vehicle, json_out, db_rows, weight_N, n_axles, wheel_radius, 
     coast_distance_m. Or one row per test set with mr_coef_mean, mr_coef_std, rut_depth_mean_m.
     """
     try:
-        from ..identify import _check_out, identify_file, write_csv_atomic, write_json_atomic
+        from ..atomic import check_output
+        from ..identify import identify_file, write_results
 
-        _check_out(json_out, overwrite)
+        check_output(json_out, overwrite)
         if db_rows:
-            _check_out(db_rows, overwrite)
+            check_output(db_rows, overwrite)
         overrides = {"weight_N": weight_N, "n_axles": n_axles, "radius_m": wheel_radius, "width_m": wheel_width,
                      "deflection_m": tire_deflection}
         res, frame, warnings = identify_file(
@@ -61,13 +63,10 @@ def identify(runs, vehicle, json_out, db_rows, weight_N, n_axles, wheel_radius, 
             contact_length_at=contact_length_at, n_samples=n_samples, seed=seed, group=group,
             db_rows=bool(db_rows), assumption=assumption, uscs=uscs, moisture_pct=moisture_pct,
             dry_density=dry_density, source=source, test_set=test_set, database=database)
-        if frame is not None:
-            write_csv_atomic(db_rows, frame, overwrite=True)
-        write_json_atomic(json_out, res, overwrite=True)
+        write_results(json_out, res, db_rows, frame)
     except NgnrmmError as exc:
         _fail(exc)
-    for w in warnings:
-        click.echo(f"warning: {w}", err=True)
+    echo_warnings(warnings)
     entries = res.get("groups") or [{"group": group or "all", **res}]
     for g in entries:
         c, r = g["constant_rut_depth"], g["correlated_rut_depth"]

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import tempfile
 from pathlib import Path
 
@@ -27,15 +26,17 @@ import numpy as np
 import pandas as pd
 
 from ..codes import CLASS_INDEX, USCS_CLASSES, canonical_class
-from ..errors import DatabaseError, InputError, OutputExistsError
+from ..atomic import write_csv_atomic, write_json_atomic
+from ..errors import DatabaseError, InputError
 from ..soil.database import REQUIRED_COLUMNS, SoilDatabase
 from ..soil.state import degree_of_saturation
+from ..table import default_config_path
 from .bevameter import FitError, reduce_plate_table, reduce_shear_table
 from .vehicle_sensor import (ASSUMPTIONS, RunningGear, identify, mu_soil_coast_down, mu_soil_from_power,
                              mu_vehicle_coast_down, sample_normal)
 
 __all__ = ["FitError", "fit_bevameter_files", "identify_file", "identify_frame", "database_rows_frame",
-           "soil_state", "write_json_atomic", "write_csv_atomic", "default_database_path", "resolve_vehicle"]
+           "soil_state", "write_json_atomic", "write_csv_atomic", "write_results", "default_database_path", "resolve_vehicle"]
 
 _REPO = Path(__file__).resolve().parents[2]
 
@@ -43,8 +44,14 @@ _REPO = Path(__file__).resolve().parents[2]
 # =========================================================================== paths and writers
 def default_database_path() -> Path:
     """``configs/st_database.csv`` in the working folder if there, else in this repository."""
-    p = Path("configs/st_database.csv")
-    return p if p.exists() else _REPO / "configs" / "st_database.csv"
+    return default_config_path("st_database.csv")
+
+
+def write_results(json_out, result, db_rows=None, frame=None):
+    """Write the database rows (if any) and the result JSON, each atomically."""
+    if frame is not None:
+        write_csv_atomic(db_rows, frame, overwrite=True)
+    write_json_atomic(json_out, result, overwrite=True)
 
 
 def resolve_vehicle(name_or_path) -> Path:
@@ -60,56 +67,6 @@ def resolve_vehicle(name_or_path) -> Path:
     known = sorted(q.stem for q in d.glob("*.yaml")) if d.is_dir() else []
     raise InputError(f"unknown vehicle '{name_or_path}' (known: {', '.join(known) or 'none'})",
                      path=name_or_path, layer="vehicle")
-
-
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _jsonable(o.tolist())
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (float, np.floating)):
-        f = float(o)
-        return f if math.isfinite(f) else None
-    if isinstance(o, np.bool_):
-        return bool(o)
-    return o
-
-
-def _check_out(path, overwrite):
-    p = Path(path)
-    if p.exists() and not overwrite:
-        raise OutputExistsError(f"output '{p}' exists; pass --overwrite to replace it")
-    return p
-
-
-def _atomic_write_text(path: Path, text: str):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def write_json_atomic(path, obj, overwrite: bool = True) -> Path:
-    """Write ``obj`` as JSON (NaN/inf as null) via a temporary file and os.replace."""
-    p = _check_out(path, overwrite)
-    _atomic_write_text(p, json.dumps(_jsonable(obj), indent=2) + "\n")
-    return p
-
-
-def write_csv_atomic(path, frame: pd.DataFrame, overwrite: bool = True) -> Path:
-    """Write a frame as CSV (floats to 10 significant digits) via a temporary file and os.replace."""
-    p = _check_out(path, overwrite)
-    _atomic_write_text(p, frame.to_csv(index=False, float_format="%.10g", lineterminator="\n"))
-    return p
 
 
 def _read_csv(path, what) -> pd.DataFrame:

@@ -28,8 +28,6 @@ References
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
-
 import numpy as np
 
 
@@ -131,22 +129,23 @@ def post_resistance(extensions, sinkage_ratio) -> np.ndarray | float:
     return extra
 
 
-def empirical_corrections(extensions, covariates: dict) -> dict[str, np.ndarray]:
+def empirical_corrections(extensions, covariates: dict) -> list:
     """Additive corrections per output quantity from 'empirical' extensions (labelled empirical).
 
     An empirical spec: ``{"name": "empirical", "quantity": q, "covariate": x, "knots": [...],
     "coefficients": [...], "x_mean": m, "x_scale": s, "relative_eps": e or None}``: a
     piecewise-linear (hinge) function of the standardised covariate fitted to the residuals
     (relative residuals (m - p)/(|p| + e) when ``relative_eps`` is given); it extrapolates
-    linearly. Returns {quantity: (unused, correction, relative_eps)} for ``apply_empirical``.
+    linearly. Returns [(quantity, correction, relative_eps)], in order, for ``apply_empirical``
+    (several corrections of one quantity apply one after the other).
     """
-    out: dict = {}
+    out = []
     for ext in extensions or ():
         if ext["name"] != "empirical":
             continue
         x = _covariate(ext["covariate"], covariates, "empirical")
-        out[ext["quantity"]] = (out.get(ext["quantity"], 0.0), hinge_eval(
-            x, ext["x_mean"], ext["x_scale"], ext["knots"], ext["coefficients"]), ext.get("relative_eps"))
+        out.append((ext["quantity"], hinge_eval(x, ext["x_mean"], ext["x_scale"], ext["knots"], ext["coefficients"]),
+                    ext.get("relative_eps")))
     return out
 
 
@@ -157,15 +156,13 @@ def apply_empirical(value, correction, relative_eps=None):
     return value + correction * (np.abs(value) + relative_eps)
 
 
-def hinge_basis(xs, knots):
-    """Columns [1, x, max(0, x - k1), ...] of a piecewise-linear basis in standardised x."""
-    cols = [np.ones_like(xs), xs] + [np.maximum(xs - k, 0.0) for k in knots]
+def hinge_design(x, x_mean, x_scale, knots):
+    """Columns [1, xs, max(0, xs - k1), ...] of a piecewise-linear basis, xs = (x - mean)/scale."""
+    xs = (np.asarray(x, dtype=float) - x_mean) / x_scale
+    cols = [np.ones_like(xs), xs] + [np.maximum(xs - k, 0.0) for k in np.asarray(knots, dtype=float)]
     return np.stack(cols, axis=-1)
 
 
 def hinge_eval(x, x_mean, x_scale, knots, coefficients):
-    xs = (np.asarray(x, dtype=float) - x_mean) / x_scale
-    return hinge_basis(xs, np.asarray(knots, dtype=float)) @ np.asarray(coefficients, dtype=float)
+    return hinge_design(x, x_mean, x_scale, knots) @ np.asarray(coefficients, dtype=float)
 
-
-Applier = Callable[..., SoilModifiers]

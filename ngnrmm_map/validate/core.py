@@ -21,9 +21,9 @@ import pandas as pd
 from scipy.optimize import least_squares
 
 from ..config import ModelOptions
-from ..physics.extensions import CATALOGUE, Mechanism, apply_empirical
+from ..physics.extensions import CATALOGUE, Mechanism, apply_empirical, hinge_eval
 from ..table import evaluate_prepared, prepare_rows
-from .diagnose import covariate_structure, fit_hinge, hinge_design, make_folds
+from .diagnose import covariate_structure, fit_hinge, make_folds
 
 log = logging.getLogger(__name__)
 
@@ -226,9 +226,8 @@ def empirical_model(setup: Setup, covariate: str, cov: dict, baseline, quantitie
     def predict(specs, rows):
         out = {q: baseline[q][rows].copy() for q in setup.quantities}
         for s in specs:
-            X = hinge_design(x[rows], s["x_mean"], s["x_scale"], np.asarray(s["knots"]))
-            out[s["quantity"]] = apply_empirical(out[s["quantity"]], X @ np.asarray(s["coefficients"]),
-                                                 s["relative_eps"])
+            corr = hinge_eval(x[rows], s["x_mean"], s["x_scale"], s["knots"], s["coefficients"])
+            out[s["quantity"]] = apply_empirical(out[s["quantity"]], corr, s["relative_eps"])
         return out
 
     return fit, predict

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..physics.extensions import hinge_design
+
 RIDGE = 1e-6
 
 
@@ -37,11 +39,6 @@ def _knots(xs):
         return u[1:-1]
     return np.quantile(xs, [0.25, 0.5, 0.75])
 
-
-def hinge_design(x, x_mean, x_scale, knots):
-    xs = (x - x_mean) / x_scale
-    cols = [np.ones_like(xs), xs] + [np.maximum(xs - k, 0.0) for k in knots]
-    return np.stack(cols, axis=-1)
 
 
 def fit_hinge(x, r):

@@ -2,36 +2,21 @@
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import uuid
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import yaml
 
+from ..atomic import check_output, jsonable, write_json_atomic
 from ..config import ModelOptions, load_model_options
 from ..errors import InputError, OutputExistsError
 from ..soil.database import SoilDatabase
 from ..table import default_config_path
 from .core import extension_specs, validate_frame
 from .report import write_report
-
-
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, (np.floating, float)):
-        return None if not np.isfinite(o) else float(o)
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    return o
 
 
 def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, database=None, vehicles_dir=None,
@@ -47,8 +32,7 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
         raise InputError("file not found", path=src, layer="measurements")
     json_out, report_dir = Path(json_out), Path(report_dir)
     if not overwrite:
-        if json_out.exists():
-            raise OutputExistsError(f"output '{json_out}' exists; pass --overwrite to replace it")
+        check_output(json_out, overwrite)
         if (report_dir / "report.md").exists():
             raise OutputExistsError(f"report folder '{report_dir}' already holds a report; pass --overwrite")
     try:
@@ -86,7 +70,7 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
         model_cfg = report_dir / "extended_model.yaml"
         result["model_config"] = str(model_cfg)
         extended = base_options.model_dump(mode="json")
-        extended["extensions"] = list(extended.get("extensions", [])) + _jsonable(all_ext)
+        extended["extensions"] = list(extended.get("extensions", [])) + jsonable(all_ext)
         header = (f"# Extended model fitted by `ngnrmm-map validate` on {src.name}\n"
                   f"# finding: {result['finding']['cause']} ({result['finding']['covariate']})\n"
                   f"# use: ngnrmm-map run CONFIG --model-config {model_cfg}\n")
@@ -96,16 +80,13 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
             sub = tmp / f"step{i}"
             sub.mkdir()
             write_report(sub, {**r, "model_config": str(model_cfg)}, pl, title=f"{src.name}, step {i}")
-        clean = _jsonable(result)
-        tmp_json = json_out.with_name(f".{json_out.name}.tmp-{os.getpid()}")
-        json_out.parent.mkdir(parents=True, exist_ok=True)
-        tmp_json.write_text(json.dumps(clean, indent=2))
+        clean = jsonable(result)
         for f in sorted(tmp.iterdir()):
             dst = report_dir / f.name
             if f.is_dir() and dst.exists():
                 shutil.rmtree(dst)
             os.replace(f, dst)
-        os.replace(tmp_json, json_out)
+        write_json_atomic(json_out, clean)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return clean
