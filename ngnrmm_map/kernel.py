@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from .codes import LIMITING_CODE, UINT8_NODATA
+from .soil_kernel import soil_kernel
 
 _LF_MAX_SPEED = LIMITING_CODE["max_speed"]
 _LF_POWER = LIMITING_CODE["power"]
@@ -44,12 +45,12 @@ KERNEL_OUTPUTS = ("sinkage_m", "buried", "pz_extrapolated", "motion_resistance_c
                   "max_slope_power_pct", "speed_up_mps", "speed_down_mps", "speed_kph", "go")
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def _pick(a, i):
     return a[0] if a.size == 1 else a[i]
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def _contact(z, R, delta):
     D = z + delta
     if D > R:
@@ -58,7 +59,7 @@ def _contact(z, R, delta):
     return math.sqrt(v) if v > 0.0 else 0.0
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def _p_and_integral(z, k1, n1, k2, n2, d):
     """(p(z), integral_0^z p) of the two-layer law with one power per layer."""
     if z <= 0.0:
@@ -74,7 +75,7 @@ def _p_and_integral(z, k1, n1, k2, n2, d):
     return p, p * z / (n1 + 1.0)
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb):
     """ln(b L p) at u = ln z and its derivative in u (no pow in the first layer)."""
     z = math.exp(u)
@@ -100,7 +101,7 @@ def _lncap(u, b, R, delta, k1, n1, k2, n2, d, lnb_k1, lnb):
     return lnb_k1 + 0.5 * math.log(L2) + n1 * u, dl + n1, ddl
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def gear_constants(W, b, R, delta):
     """Per-gear logarithms the sinkage solve needs (computed once per gear, not per cell)."""
     zmax = R - delta
@@ -112,7 +113,7 @@ def gear_constants(W, b, R, delta):
     return zmax, math.log(zmax), lnW, math.log(b), 0.5 * math.log(2.0 * R), half_ld2
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r, half_ld2):
     """Safeguarded Newton on ln z (rtsafe, Numerical Recipes 9.4): a bisection step whenever Newton
     would leave the bracket or fails to halve the step (the layer interface is a kink)."""
@@ -174,14 +175,150 @@ def _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r
     return math.exp(u), False
 
 
-@njit(nogil=True, cache=True)
+# ------------------------------------------------------------------ tabulated inverses
+#: Nodes of the per-gear table of F(u) = ln L(e^u) (contact length at sinkage z = e^u).
+_F_NODES = 2048
+#: Nodes of the table of h(y) = x(y) (1 - y), the inverse of the slip factor g (module level).
+_G_NODES = 1024
+_G_TABLE_MAX_Y = 0.999          # above this, Halley from the closed-form seed
+
+
+def sinkage_table(R, delta):
+    """Per-gear table of F(u) = ln L(z), z = e^u, over [ln 1e-9, ln(R - delta)], for Hermite interpolation.
+
+    L(z) = sqrt(2 R D - D^2), D = z + delta (:func:`_contact`), so in the first layer the sinkage
+    equation b L k1 z^n1 = W is F(u) + n1 u = ln(W / (b k1)): one unknown function of u per gear,
+    tabulated once with its derivative F'(u) = z (R - D) / L^2 (2049 nodes, spacing ~0.01 in u;
+    interpolation error below ~1e-11 in F). Layout: [u0, h, 1/h, M, F_0..F_M, F'_0..F'_M].
+    """
+    R, delta = float(R), float(delta)
+    zmax = max(R - delta, 2.0 * _Z_FLOOR)
+    M = _F_NODES
+    u = np.linspace(_LN_Z_FLOOR, math.log(zmax), M + 1)
+    z = np.exp(u)
+    D = np.minimum(z + delta, R)
+    L2 = 2.0 * R * D - D * D
+    F = 0.5 * np.log(L2)
+    dF = z * (R - D) / L2
+    h = (u[-1] - u[0]) / M
+    return np.concatenate(([u[0], h, 1.0 / h, float(M)], F, dF))
+
+
+def _g_np(x):
+    """g(x) = 1 - (1 - e^-x)/x (numpy, series below 1e-3)."""
+    x = np.asarray(x, float)
+    with np.errstate(all="ignore"):
+        return np.where(x < 1e-3, x * (0.5 - x * (1.0 / 6.0 - x / 24.0)), 1.0 + np.expm1(-x) / np.maximum(x, 1e-300))
+
+
+def _inverse_g_table():
+    """Table of h(y) = x(y) (1 - y) and h'(y) at y = k/M, x = g^-1(y) by bisection (module import).
+
+    h is smooth on [0, 1] (h ~ 2y at 0, h -> 1 - e^-x at 1), so cubic Hermite interpolation gives x
+    to ~3e-11 relative for y <= 0.999 (measured against bisection; :mod:`tests.test_kernel`).
+    """
+    M = _G_NODES
+    y = np.linspace(0.0, 1.0, M + 1)
+    lo = np.full(M + 1, 1e-300)
+    hi = np.full(M + 1, 1e14)
+    for _ in range(400):
+        m = 0.5 * (lo + hi)
+        below = _g_np(m) < y
+        lo = np.where(below, m, lo)
+        hi = np.where(below, hi, m)
+    x = 0.5 * (lo + hi)
+    x[0] = 0.0
+    e = np.exp(-x[1:-1])
+    gp = (1.0 - e) / x[1:-1] ** 2 - e / x[1:-1]
+    h = np.empty(M + 1)
+    dh = np.empty(M + 1)
+    h[0], dh[0] = 0.0, 2.0
+    h[-1], dh[-1] = 1.0, 0.0
+    h[1:-1] = x[1:-1] * (1.0 - y[1:-1])
+    dh[1:-1] = (1.0 - y[1:-1]) / gp - x[1:-1]
+    return np.concatenate((h, dh))
+
+
+G_TABLE = _inverse_g_table()
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def _hermite(tab, off, m, k, t, hstep):
+    """Cubic Hermite value and derivative (per unit t) on interval k of values tab[off:], slopes tab[off+m+1:]."""
+    f0 = tab[off + k]
+    f1 = tab[off + k + 1]
+    d0 = tab[off + m + 1 + k] * hstep
+    d1 = tab[off + m + 2 + k] * hstep
+    t2 = t * t
+    t3 = t2 * t
+    val = (2.0 * t3 - 3.0 * t2 + 1.0) * f0 + (t3 - 2.0 * t2 + t) * d0 + (3.0 * t2 - 2.0 * t3) * f1 + (t3 - t2) * d1
+    der = (6.0 * t2 - 6.0 * t) * (f0 - f1) + (3.0 * t2 - 4.0 * t + 1.0) * d0 + (3.0 * t2 - 2.0 * t) * d1
+    return val, der
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def _F(ftab, u):
+    """F(u) and F'(u) from the per-gear table (u within the table's range)."""
+    u0, h, ih, m = ftab[0], ftab[1], ftab[2], int(ftab[3])
+    s = (u - u0) * ih
+    k = int(s)
+    if k < 0:
+        k = 0
+    elif k > m - 1:
+        k = m - 1
+    val, der = _hermite(ftab, 4, m, k, s - k, h)
+    return val, der * ih
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def _sinkage_first_layer(lnq, n1, ftab, lnzmax):
+    """ln z of F(u) + n1 u = ln q in the first layer, by safeguarded Newton on the tabulated F.
+
+    Returns (u, buried). G(u) = F(u) + n1 u is increasing (F' >= 0 below z_max), so the root is
+    bracketed by [ln 1e-9, ln z_max]; Newton from the rigid/deflected closed-form seed is held in
+    the bracket by bisection. Each step costs a table look-up, no exp or log.
+    """
+    lo, hi = ftab[0], lnzmax
+    Fhi, _ = _F(ftab, hi)
+    if Fhi + n1 * hi < lnq:
+        return hi, True
+    Flo, _ = _F(ftab, lo)
+    if Flo + n1 * lo >= lnq:
+        return lo, False
+    # seed: the first layer's root for a contact length frozen at the top of the table (an under-
+    # estimate of L there, so the seed lies above the root) or at z -> 0 (deflected tire)
+    u = (lnq - Fhi) / n1
+    ud = (lnq - Flo) / n1
+    if ud < u:
+        u = ud
+    if not (lo < u < hi):
+        u = 0.5 * (lo + hi)
+    for _ in range(60):
+        Fu, dF = _F(ftab, u)
+        f = Fu + n1 * u - lnq
+        if f > 0.0:
+            hi = u
+        else:
+            lo = u
+        un = u - f / (dF + n1)
+        if abs(un - u) < 1e-12:           # quadratic convergence: the error is now ~1e-20
+            return un, False
+        if not (lo < un < hi):
+            un = 0.5 * (lo + hi)
+            if hi - lo < 1e-12:
+                return un, False
+        u = un
+    return u, False
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
 def _g(x):
     if x < 1e-6:
         return 0.5 * x
     return 1.0 + math.expm1(-x) / x
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def _mu_t(i, L, b, W, c, tphi, K, firm, fmu, fref):
     s = 1.0 if i > 0 else (-1.0 if i < 0 else 0.0)
     if firm:
@@ -190,25 +327,28 @@ def _mu_t(i, L, b, W, c, tphi, K, firm, fmu, fref):
     return s * (b * L * c / W + tphi) * _g(x)
 
 
-@njit(nogil=True, cache=True)
-def _inverse_g(y):
-    """x with g(x) = 1 - (1 - e^-x)/x = y, by Halley steps from x0 = 2y(1 - 0.4y)/(1 - y)."""
+@njit(nogil=True, cache=True, error_model="numpy")
+def _inverse_g(y, gtab):
+    """x with g(x) = 1 - (1 - e^-x)/x = y: the Hermite table of x (1 - y) for y <= 0.999, else Halley
+    steps from x0 = 2y(1 - 0.4y)/(1 - y)."""
     if y <= 0.0:
         return 0.0
+    if y <= _G_TABLE_MAX_Y:
+        m = (gtab.size // 2) - 1
+        s = y * m
+        k = int(s)
+        if k > m - 1:
+            k = m - 1
+        hv, _ = _hermite(gtab, 0, m, k, s - k, 1.0 / m)
+        return hv / (1.0 - y)
     x = 2.0 * y / (1.0 - y) * (1.0 - 0.4 * y)   # within ~10 % of the root for y in (0, 1)
     for _ in range(30):
-        if x < 1e-4:
-            # series: g = x/2 - x^2/6 + x^3/24
-            f = x * (0.5 - x * (1.0 / 6.0 - x / 24.0)) - y
-            d1 = 0.5 - x / 3.0 + x * x / 8.0
-            d2 = -1.0 / 3.0 + x / 4.0
-        else:
-            e = math.exp(-x)
-            om = -math.expm1(-x)
-            ix = 1.0 / x
-            f = 1.0 - om * ix - y
-            d1 = om * ix * ix - e * ix
-            d2 = e * ix + 2.0 * e * ix * ix - 2.0 * om * ix * ix * ix
+        e = math.exp(-x)
+        om = -math.expm1(-x)
+        ix = 1.0 / x
+        f = 1.0 - om * ix - y
+        d1 = om * ix * ix - e * ix
+        d2 = e * ix + 2.0 * e * ix * ix - 2.0 * om * ix * ix * ix
         den = 2.0 * d1 * d1 - f * d2
         dx = 2.0 * f * d1 / den if den != 0.0 else f / d1
         xn = x - dx
@@ -221,8 +361,8 @@ def _inverse_g(y):
     return x
 
 
-@njit(nogil=True, cache=True)
-def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design):
+@njit(nogil=True, cache=True, error_model="numpy")
+def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design, gtab):
     if mu_req <= 0.0:
         return 0.0
     if mu_req >= mu_design:
@@ -230,19 +370,23 @@ def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design
     if firm:
         return -fref * math.log(1.0 - mu_req / fmu)
     A = b * L * c / W + tphi
-    return _inverse_g(mu_req / A) * K / L
+    return _inverse_g(mu_req / A, gtab) * K / L
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
                  R, b, delta, Ww, N, clear, i_d, mu_v, fmu, fref, P, eta, vmax, vmin, has_power, bull_a,
-                 out, lf):
+                 phi_is_tan, ftab, gtab, out, lf):
     """Evaluate cells 0..len(k1)-1; per-cell inputs are 1-D arrays (gear arrays may have size 1).
 
-    ``out`` is (len(KERNEL_OUTPUTS), n) float64, ``lf`` (n,) uint8.
+    ``out`` is (len(KERNEL_OUTPUTS), n) float64, ``lf`` (n,) uint8. ``phi`` holds tan(phi) if
+    ``phi_is_tan`` (as the soil kernel writes it in a map), else phi [rad]. ``ftab`` is the gear's
+    :func:`sinkage_table` when the gear is one (size-1 arrays), else an empty array; ``gtab`` is
+    :data:`G_TABLE`.
     """
     n = k1.size
     nan = np.nan
+    use_ftab = ftab.size > 0
     # no warm starts from neighbouring cells: each cell's result depends on that cell only, so
     # outputs do not depend on chunking or scheduler. Gear logarithms are cached while the gear
     # does not change (always, in a map).
@@ -253,6 +397,9 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         b_ = _pick(b, i)
         dl = _pick(delta, i)
         W = _pick(Ww, i)
+        if W != gW or b_ != gb or r_ != gR or dl != gd:
+            gW, gb, gR, gd = W, b_, r_, dl
+            zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = gear_constants(W, b_, r_, dl)
         Na = _pick(N, i)
         idz = _pick(i_d, i)
         muv = _pick(mu_v, i)
@@ -261,16 +408,17 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         g = abs(G[i])
         isfirm = firm[i]
         isimp = imp[i]
+        k1i, n1i, di = k1[i], n1[i], d[i]
         z = 0.0
         buried = False
-        if not (isfirm or isimp):
-            if W != gW or b_ != gb or r_ != gR or dl != gd:
-                gW, gb, gR, gd = W, b_, r_, dl
-                zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = gear_constants(W, b_, r_, dl)
-            z, buried = _sinkage(W, b_, r_, dl, k1[i], n1[i], k2[i], n2[i], d[i], zmax, lnzmax, lnW, lnb,
-                                 half_l2r, half_ld2)
-        ok = valid[i] and math.isfinite(z)
-        if not ok:
+        if not (isfirm or isimp) and W > 0.0:
+            if use_ftab and di >= zmax:
+                u, buried = _sinkage_first_layer(lnW - lnb - math.log(k1i), n1i, ftab, lnzmax)
+                z = zmax if buried else math.exp(u)
+            else:
+                z, buried = _sinkage(W, b_, r_, dl, k1i, n1i, k2[i], n2[i], di, zmax, lnzmax, lnW, lnb,
+                                     half_l2r, half_ld2)
+        if not (valid[i] and math.isfinite(z)):
             for j in range(out.shape[0]):
                 out[j, i] = nan
             out[1, i] = 0.0
@@ -278,7 +426,12 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
             lf[i] = _NODATA
             continue
         L = _contact(z, r_, dl)
-        pz, integ = _p_and_integral(z, k1[i], n1[i], k2[i], n2[i], d[i])
+        if not buried and z <= di and L > 0.0 and z > _Z_FLOOR:
+            # at the root of the first layer b L p = W: no power of z needed
+            pz = W / (b_ * L)
+            integ = pz * z / (n1i + 1.0)
+        else:
+            pz, integ = _p_and_integral(z, k1i, n1i, k2[i], n2[i], di)
         mu_soil = 0.0
         if isimp:
             mu_soil = nan
@@ -287,7 +440,7 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
             if bull_a != 0.0:
                 mu_soil += bull_a * (z / r_) ** 2 / Na
         pz_ex = (not isfirm) and math.isfinite(pmax[i]) and pz > pmax[i]
-        tphi = math.tan(phi[i])
+        tphi = phi[i] if phi_is_tan else math.tan(phi[i])
         ci = c[i]
         Ki = K[i]
         s_rep = slip[i] if slip.size > 1 else slip[0]
@@ -305,7 +458,7 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         out[7, i] = 100.0 * (mu_des - mu_soil - muv)
         mu_up = mu_soil + muv + g
         mu_dn = mu_soil + muv - g
-        s_up = _operating_slip(mu_up, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des)
+        s_up = _operating_slip(mu_up, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des, gtab)
         out[8, i] = nan if isimp else s_up
         if not has_power:
             for j in range(9, out.shape[0]):
@@ -332,7 +485,7 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         v_wu = min(et * Pw / (wn * mu_up), vx) if mu_up > 0.0 else vx
         v_up = v_wu * (1.0 - s_up)
         if mu_dn > 0.0:
-            s_dn = _operating_slip(mu_dn, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des)
+            s_dn = _operating_slip(mu_dn, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des, gtab)
             v_dn = min(et * Pw / (wn * mu_dn), vx) * (1.0 - s_dn)
         else:
             v_dn = vx
@@ -352,8 +505,8 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
         go = not (sinks or no_traction or no_braking or too_slow)
         lf[i] = code
         if go:
-            s = v_up + v_dn
-            smg = 2.0 * v_up * v_dn / s if s > 0.0 else 0.0
+            sm = v_up + v_dn
+            smg = 2.0 * v_up * v_dn / sm if sm > 0.0 else 0.0
             out[10, i] = v_up
             out[11, i] = v_dn
             out[12, i] = smg / _KPH
@@ -365,8 +518,127 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
             out[13, i] = 0.0
 
 
+#: Cells per block of :func:`map_kernel`: the soil and wheel kernels' scratch rows for one block
+#: stay in the CPU cache, so a chunk makes one pass through memory.
+MAP_BLOCK = 512
+
+#: The map kernel's output rows (``stack``), in order (``pipeline.BLOCK_FIELDS``).
+MAP_FIELDS = ("go", "speed_kph", "limiting_factor", "sinkage_m", "motion_resistance_coef",
+              "max_slope_traction_pct", "max_slope_power_pct", "operating_slip", "grade_pct",
+              "saturation", "db_extrapolated", "pz_extrapolated", "go_50_passes", "rci_psi")
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull_a, ftab, gtab, stack):
+    """Soil lookup and wheel model for the cells of one map chunk, block by block, into ``stack``.
+
+    ``cls`` ... ``grade`` are 1-D views of the chunk's inputs (class codes, moisture %, dry
+    density g/cm3, temperature degC, strength-layer depth m, tan of the slope). ``soil_args`` is
+    :func:`ngnrmm_map.soil_kernel.soil_kernel`'s argument tuple after the inputs, ``gear`` the
+    gear's size-1 arrays in :func:`wheel_kernel`'s order. ``stack`` is (len(MAP_FIELDS), n)
+    float32. Calls the same two kernels as the table tools, on blocks of :data:`MAP_BLOCK` cells
+    whose scratch stays in cache, and writes only the map's fields (no float64 temporaries the
+    size of the chunk).
+    """
+    n = cls.size
+    B = MAP_BLOCK
+    out_f = np.empty((10, B))
+    out_b = np.empty((4, B), np.bool_)
+    out = np.empty((14, B))
+    lf = np.empty(B, np.uint8)
+    wf = np.empty(B)
+    rf = np.empty(B)
+    tf = np.empty(B)
+    df = np.empty(B)
+    gf = np.empty(B)
+    valid = np.empty(B, np.bool_)
+    (rows, slot_of_code, start, count, smin, smax, gs, width, lug, bernstein, second_layer, frozen_below,
+     beh_w, beh_r, beh_u, zref, s_tol) = soil_args
+    (R, b, delta, Ww, N, clear, i_d, mu_v, fmu, fref, P, eta, vmax, vmin) = gear
+    slip = i_d
+    nan = np.nan
+    for s0 in range(0, n, B):
+        m = min(B, n - s0)
+        for j in range(m):
+            wf[j] = w[s0 + j]
+            rf[j] = rho[s0 + j]
+            tf[j] = temp[s0 + j]
+            df[j] = depth[s0 + j]
+            gf[j] = grade[s0 + j]
+        soil_kernel(cls[s0:s0 + m], wf[:m], rf[:m], tf[:m], df[:m], rows, slot_of_code, start, count, smin,
+                    smax, gs, width, lug, bernstein, second_layer, frozen_below, beh_w, beh_r, beh_u, zref,
+                    s_tol, True, out_f[:, :m], out_b[:, :m])
+        for j in range(m):
+            valid[j] = out_b[2, j] and math.isfinite(gf[j])
+        wheel_kernel(out_f[0, :m], out_f[1, :m], out_f[2, :m], out_f[3, :m], out_f[4, :m], out_f[5, :m],
+                     out_f[6, :m], out_f[7, :m], out_f[8, :m], out_b[0, :m], out_b[1, :m], valid[:m], gf[:m],
+                     slip, R, b, delta, Ww, N, clear, i_d, mu_v, fmu, fref, P, eta, vmax, vmin, has_power,
+                     bull_a, True, ftab, gtab, out[:, :m], lf[:m])
+        for j in range(m):
+            c = s0 + j
+            ok = valid[j]
+            stack[0, c] = out[13, j]
+            stack[1, c] = out[12, j]
+            stack[2, c] = lf[j]
+            stack[3, c] = out[0, j]
+            stack[4, c] = out[3, j]
+            stack[5, c] = out[7, j]
+            stack[6, c] = out[9, j]
+            stack[7, c] = out[8, j]
+            stack[8, c] = 100.0 * gf[j] if ok else nan
+            stack[9, c] = out_f[9, j] if ok else nan
+            stack[10, c] = 1.0 if (ok and out_b[3, j]) else 0.0
+            stack[11, c] = out[2, j]
+            stack[12, c] = nan
+            stack[13, c] = nan
+
+
+def run_map_kernel(db, cls, w, rho, temp, depth, grade, gear, options, bulldozing_a=0.0):
+    """The map's output stack (``MAP_FIELDS`` x chunk shape, float32) for one chunk of inputs.
+
+    The same model as ``soil_from_database`` + ``evaluate_cells`` (tested to agree), in one pass.
+    ``gear`` is a :class:`ngnrmm_map.model.Gear` with scalar values; inputs are same-shape arrays.
+    """
+    from .soil.database import S_TOLERANCE, Z_REF_M
+    from .soil_kernel import _BEHAVIOUR, tables
+
+    shape = np.shape(cls)
+    rows, slot_of_code, start, count, smin, smax, gs = tables(db)
+    soil_args = (rows, slot_of_code, start, count, smin, smax, gs, float(gear.width), float(gear.lug_fraction),
+                 options.pressure_sinkage == "bernstein", bool(options.second_layer), float(options.frozen_below_c),
+                 _BEHAVIOUR[options.non_soil["water"]], _BEHAVIOUR[options.non_soil["rock_paved"]],
+                 _BEHAVIOUR[options.non_soil["urban"]], Z_REF_M, S_TOLERANCE)
+    g = tuple(_arr(v) for v in (gear.radius, gear.width, gear.deflection, gear.wheel_load, gear.n_axles,
+                                gear.clearance, gear.design_slip, gear.mu_vehicle, gear.firm_mu,
+                                gear.firm_slip_ref, gear.power_W, gear.efficiency, gear.max_speed, gear.min_speed))
+    stack = np.empty((len(MAP_FIELDS),) + tuple(shape), np.float32)
+    flat = [np.ascontiguousarray(a).reshape(-1) for a in (cls, w, rho, temp, depth, grade)]
+    map_kernel(*flat, soil_args, g, bool(gear.has_powertrain), float(bulldozing_a), gear_sinkage_table(gear),
+               G_TABLE, stack.reshape(len(MAP_FIELDS), -1))
+    return stack
+
+
 def _arr(x, dtype=np.float64):
     return np.ascontiguousarray(np.asarray(x, dtype=dtype).ravel())
+
+
+_EMPTY = np.empty(0)
+
+
+def gear_sinkage_table(gear):
+    """:func:`sinkage_table` of a gear with one radius and deflection, else an empty array (cached)."""
+    if np.size(gear.radius) != 1 or np.size(gear.deflection) != 1:
+        return _EMPTY
+    key = (float(np.ravel(gear.radius)[0]), float(np.ravel(gear.deflection)[0]))
+    tab = _FTAB_CACHE.get(key)
+    if tab is None:
+        if len(_FTAB_CACHE) > 32:
+            _FTAB_CACHE.clear()
+        tab = _FTAB_CACHE[key] = sinkage_table(*key)
+    return tab
+
+
+_FTAB_CACHE: dict = {}
 
 
 def run_wheel_kernel(soil, gear, grade, slip, bulldozing_a=0.0) -> dict:
@@ -392,7 +664,7 @@ def run_wheel_kernel(soil, gear, grade, slip, bulldozing_a=0.0) -> dict:
                  g(gear.radius), g(gear.width), g(gear.deflection), g(gear.wheel_load), g(gear.n_axles),
                  g(gear.clearance), g(gear.design_slip), g(gear.mu_vehicle), g(gear.firm_mu), g(gear.firm_slip_ref),
                  g(gear.power_W), g(gear.efficiency), g(gear.max_speed), g(gear.min_speed),
-                 bool(gear.has_powertrain), float(bulldozing_a), out, lf)
+                 bool(gear.has_powertrain), float(bulldozing_a), False, gear_sinkage_table(gear), G_TABLE, out, lf)
     res = {k: out[j].reshape(shape) for j, k in enumerate(KERNEL_OUTPUTS)}
     for k in ("buried", "pz_extrapolated"):
         res[k] = res[k] > 0.5

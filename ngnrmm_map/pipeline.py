@@ -30,6 +30,7 @@ from . import __version__, codes
 from .config import ResolvedRun
 from .errors import InputError, OutputExistsError
 from .grid import Grid
+from .kernel import MAP_FIELDS, run_map_kernel
 from .model import Gear, evaluate_cells, soil_from_database
 from .soil.database import SoilDatabase
 from .terrain import constant_layer, grade_from_dem, raster_classes, raster_layer, vector_classes
@@ -39,9 +40,7 @@ log = logging.getLogger(__name__)
 FLOAT_NODATA = -9999.0
 
 #: Per-chunk model outputs, in the order of the stacked block array.
-BLOCK_FIELDS = ("go", "speed_kph", "limiting_factor", "sinkage_m", "motion_resistance_coef",
-                "max_slope_traction_pct", "max_slope_power_pct", "operating_slip", "grade_pct",
-                "saturation", "db_extrapolated", "pz_extrapolated", "go_50_passes", "rci_psi")
+BLOCK_FIELDS = MAP_FIELDS
 
 ST, CI = "simple_terramechanics", "cone_index"
 
@@ -121,13 +120,19 @@ def _check_range(a, lo, hi, layer, path, what):
                          path=path, layer=layer)
 
 
-def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, vehicle=None):
+def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, vehicle=None, fused=True):
     _check_range(w, 0.0, 1000.0, "moisture", paths["moisture"], "% (gravimetric, dry basis)")
     _check_range(rho, 0.5, 2.8, "density", paths["density"], "g/cm3")
     _check_range(temp, -80.0, 80.0, "temperature", paths["temperature"], "degC")
     _check_range(depth, 0.0, None, "layer_depth", paths["layer_depth"], "m")
     if options.name == CI:
         return _ci_block(cls, w, rho, temp, grade, db=db, gear=gear, options=options, vehicle=vehicle)
+    bull = [e for e in options.extensions if e["name"] == "bulldozing"]
+    if fused and len(bull) == len(options.extensions):
+        # the map's own pass: soil lookup and wheel model block by block, float32 out
+        # (kernel.map_kernel; the same kernels as below, tested to agree)
+        return run_map_kernel(db, cls, w, rho, temp, depth, grade, gear, options,
+                              sum(e.get("parameters", {}).get("a", 0.0) for e in bull))
     soil = soil_from_database(db, cls, w, rho, temp, depth, gear.width, gear.lug_fraction, options)
     soil.valid = soil.valid & np.isfinite(grade)
     covariates = None

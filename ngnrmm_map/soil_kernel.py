@@ -46,7 +46,7 @@ def tables(db):
     return out
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def _lin(rows, j, j1, t, col):
     if t == 0.0:
         return rows[j, col]
@@ -55,7 +55,7 @@ def _lin(rows, j, j1, t, col):
     return rows[j, col] * (1.0 - t) + rows[j1, col] * t
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def _mod(rows, j, j1, t, kcol, pcol, zref_n):
     """Modulus interpolated through the pressure at z_ref; ``zref_n`` = z_ref^(interpolated n)."""
     if t == 0.0:
@@ -65,13 +65,14 @@ def _mod(rows, j, j1, t, kcol, pcol, zref_n):
     return (rows[j, pcol] * (1.0 - t) + rows[j1, pcol] * t) / zref_n
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def soil_kernel(cls, w, rho, temp, depth, rows, slot_of_code, start, count, smin, smax, gs_cls,
                 width, lug, bernstein, second_layer, frozen_below, beh_water, beh_rock, beh_urban,
-                zref, s_tol, out_f, out_b):
+                zref, s_tol, tan_phi, out_f, out_b):
     """out_f rows: k1 n1 k2 n2 depth c phi K pmax saturation; out_b rows: firm impassable valid extrapolated.
 
-    behaviour codes: 1 firm, 2 nogo (impassable).
+    behaviour codes: 1 firm, 2 nogo (impassable). With ``tan_phi`` row 6 holds tan(phi), as the
+    wheel kernel reads it in a map (:func:`ngnrmm_map.kernel.map_kernel`), instead of phi [rad].
     """
     nan = np.nan
     f = min(max(lug, 0.0), 1.0)
@@ -148,7 +149,7 @@ def soil_kernel(cls, w, rho, temp, depth, rows, slot_of_code, start, count, smin
         out_f[3, i] = n2
         out_f[4, i] = d_eff
         out_f[5, i] = f * c_ss * 1e3 + (1.0 - f) * c_rs * 1e3
-        out_f[6, i] = math.atan(tp)
+        out_f[6, i] = tp if tan_phi else math.atan(tp)
         out_f[7, i] = f * _lin(rows, j, j1, t, 4) + (1.0 - f) * _lin(rows, j, j1, t, 7)
         out_f[8, i] = _lin(rows, j, j1, t, 9) * 1e3
         frozen = ti < frozen_below
@@ -181,7 +182,7 @@ def run_soil_kernel(db, class_index, moisture_pct, dry_density_g_cm3, temperatur
                 rows, slot_of_code, start, count, smin, smax, gs, float(width), float(lug_fraction),
                 options.pressure_sinkage == "bernstein", bool(options.second_layer), float(options.frozen_below_c),
                 _BEHAVIOUR[options.non_soil["water"]], _BEHAVIOUR[options.non_soil["rock_paved"]],
-                _BEHAVIOUR[options.non_soil["urban"]], Z_REF_M, S_TOLERANCE, out_f, out_b)
+                _BEHAVIOUR[options.non_soil["urban"]], Z_REF_M, S_TOLERANCE, False, out_f, out_b)
     f = {k: out_f[j].reshape(shape) for j, k in enumerate(
         ("k1", "n1", "k2", "n2", "layer_depth", "c", "phi", "K", "pmax", "saturation"))}
     b = {k: out_b[j].reshape(shape) for j, k in enumerate(("firm", "impassable", "valid", "extrapolated"))}

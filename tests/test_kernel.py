@@ -76,3 +76,58 @@ def test_soil_kernel_equals_reference(opts):
         np.testing.assert_allclose(b[ok], a[ok], rtol=1e-12, err_msg=k)
     for k in ("firm", "impassable", "valid", "extrapolated"):
         np.testing.assert_array_equal(np.asarray(getattr(fast, k)), np.asarray(getattr(ref, k)), err_msg=k)
+
+
+@pytest.mark.parametrize("vname,opts", [("light_utility_4x4", {}), ("wheeled_8x8", {"pressure_sinkage": "bernstein"}),
+                                        ("hmmwv_m1097", {"frozen_below_c": 2.0, "non_soil": {"urban": "nogo"},
+                                                         "extensions": [{"name": "bulldozing", "parameters": {"a": 1.3}}]})])
+def test_map_kernel_equals_two_stage_path(vname, opts):
+    """The map's one-pass kernel (pipeline default) against soil_from_database + evaluate_cells."""
+    from ngnrmm_map.config import ModelOptions
+    from ngnrmm_map.pipeline import BLOCK_FIELDS, _model_block
+    options = ModelOptions(**opts)
+    g = Gear.from_vehicle(load_vehicle(REPO / f"configs/vehicles/{vname}.yaml"))
+    rng = np.random.default_rng(5)
+    shape = (97, 131)                     # not a multiple of the kernel's block
+    cls = rng.choice(list(range(0, 16)) + [20, 21, 22], shape).astype(np.uint8)
+    w = rng.uniform(3, 60, shape).astype(np.float32)
+    w[rng.random(shape) < 0.02] = np.nan
+    rho = rng.uniform(0.8, 1.9, shape).astype(np.float32)
+    temp = rng.uniform(-3, 10, shape).astype(np.float32)
+    depth = np.where(rng.random(shape) < 0.3, rng.uniform(0.0, 0.4, shape), rng.uniform(0.4, 2.5, shape)).astype(np.float32)
+    grade = rng.uniform(0, 0.8, shape)
+    grade[rng.random(shape) < 0.01] = np.nan
+    kw = dict(db=DB, gear=g, options=options, paths={k: k for k in ("moisture", "density", "temperature", "layer_depth")})
+    fused = _model_block(cls, w, rho, temp, depth, grade, **kw)
+    ref = _model_block(cls, w, rho, temp, depth, grade, fused=False, **kw)
+    assert fused.dtype == ref.dtype == np.float32 and fused.shape == ref.shape
+    for i, f in enumerate(BLOCK_FIELDS):
+        a, b = ref[i], fused[i]
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=f)
+        if f in ("go", "limiting_factor", "db_extrapolated", "pz_extrapolated"):
+            np.testing.assert_array_equal(b, a, err_msg=f)
+        else:
+            ok = ~np.isnan(a)
+            np.testing.assert_allclose(b[ok], a[ok], rtol=1e-6, atol=1e-9, err_msg=f)
+    assert np.nanmean(ref[0]) > 0.05 and np.nanmean(ref[0]) < 0.95    # both GO and NOGO cells present
+
+
+def test_inverse_slip_factor_table_against_bisection():
+    """x = g^-1(y), g(x) = 1 - (1 - e^-x)/x: the Hermite table (y <= 0.999) and Halley beyond."""
+    from ngnrmm_map.kernel import G_TABLE, _g_np, _inverse_g
+    rng = np.random.default_rng(2)
+    y = np.concatenate([rng.uniform(0, 1, 4000), 10 ** rng.uniform(-9, -1, 500), 1 - 10 ** rng.uniform(-6, -1, 500),
+                        [0.999, 0.9990001]])
+    lo, hi = np.zeros_like(y), np.full_like(y, 1e9)
+    for _ in range(200):                              # bisection on g, monotone increasing
+        m = 0.5 * (lo + hi)
+        below = _g_np(m) < y
+        lo, hi = np.where(below, m, lo), np.where(below, hi, m)
+    ref = 0.5 * (lo + hi)
+    got = np.array([_inverse_g(v, G_TABLE) for v in y])
+    # 1e-9 relative, except where y itself is within 1e-6 of 1 (x ~ 1/(1 - y): the rounding of y
+    # alone moves x by ~1e-10 / (1 - y) relative)
+    tol = np.maximum(1e-9, 1e-16 / (1 - y))
+    assert np.all(np.abs(got / ref - 1) <= tol)
+    assert _inverse_g(0.0, G_TABLE) == 0.0
+    assert _inverse_g(1e-300, G_TABLE) == pytest.approx(2e-300, rel=1e-9)     # g(x) ~ x/2 at 0
