@@ -183,13 +183,37 @@ _G_NODES = 1024
 _G_TABLE_MAX_Y = 0.999          # above this, Halley from the closed-form seed
 
 
+#: The per-gear seed table H(n, s) (see :func:`sinkage_table`): n nodes over [0.05, 4], s nodes over [0, 1].
+_H_N, _H_S, _H_NLO, _H_NHI = 64, 512, 0.05, 4.0
+
+
+def _first_layer_roots(x, n, R, delta, lo, hi):
+    """u = ln z with F(u) + n u = x by bisection (numpy; for building the seed table)."""
+    a = np.full(np.broadcast(x, n).shape, lo)
+    b = np.full_like(a, hi)
+    for _ in range(80):
+        m = 0.5 * (a + b)
+        z = np.exp(m)
+        D = np.minimum(z + delta, R)
+        below = 0.5 * np.log(2.0 * R * D - D * D) + n * m < x
+        a = np.where(below, m, a)
+        b = np.where(below, b, m)
+    return 0.5 * (a + b)
+
+
 def sinkage_table(R, delta):
-    """Per-gear table of F(u) = ln L(z), z = e^u, over [ln 1e-9, ln(R - delta)], for Hermite interpolation.
+    """Per-gear tables for the first-layer sinkage solve: F(u) = ln L(z), z = e^u, and a seed table.
 
     L(z) = sqrt(2 R D - D^2), D = z + delta (:func:`_contact`), so in the first layer the sinkage
-    equation b L k1 z^n1 = W is F(u) + n1 u = ln(W / (b k1)): one unknown function of u per gear,
-    tabulated once with its derivative F'(u) = z (R - D) / L^2 (2049 nodes, spacing ~0.01 in u;
-    interpolation error below ~1e-11 in F). Layout: [u0, h, 1/h, M, F_0..F_M, F'_0..F'_M].
+    equation b L k1 z^n1 = W is G(u) = F(u) + n1 u = ln(W / (b k1)) = x: one unknown function of u
+    per gear. F is tabulated over [ln 1e-9, ln(R - delta)] with its derivative
+    F'(u) = z (R - D) / L^2 (2049 nodes, spacing ~0.01 in u) for cubic Hermite interpolation
+    (error below ~1e-11 in F). The seed table holds H = F(u*) at the root u* on a grid of n and of
+    s = (x - G(u_lo)) / (G(u_hi) - G(u_lo)) in [0, 1] (the root's place between the table's ends);
+    H is smooth and bounded, so bilinear interpolation puts u* = (x - H) / n within ~1e-5 for most
+    cells, and two Newton steps finish.
+
+    Layout: [u0, h, 1/h, M, F_0..F_M, F'_0..F'_M, NN, NS, n_lo, NN / (n_hi - n_lo), H (NN+1 x NS+1)].
     """
     R, delta = float(R), float(delta)
     zmax = max(R - delta, 2.0 * _Z_FLOOR)
@@ -201,7 +225,15 @@ def sinkage_table(R, delta):
     F = 0.5 * np.log(L2)
     dF = z * (R - D) / L2
     h = (u[-1] - u[0]) / M
-    return np.concatenate(([u[0], h, 1.0 / h, float(M)], F, dF))
+    nk = np.linspace(_H_NLO, _H_NHI, _H_N + 1)[:, None]
+    sk = np.linspace(0.0, 1.0, _H_S + 1)[None, :]
+    glo, ghi = F[0] + nk * u[0], F[-1] + nk * u[-1]
+    root = _first_layer_roots(glo + sk * (ghi - glo), nk, R, delta, u[0], u[-1])
+    Dr = np.minimum(np.exp(root) + delta, R)
+    H = 0.5 * np.log(2.0 * R * Dr - Dr * Dr)
+    head = [u[0], h, 1.0 / h, float(M)]
+    seed = [float(_H_N), float(_H_S), _H_NLO, _H_N / (_H_NHI - _H_NLO)]
+    return np.concatenate((head, F, dF, seed, H.ravel()))
 
 
 def _g_np(x):
@@ -271,26 +303,51 @@ def _F(ftab, u):
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
-def _sinkage_first_layer(lnq, n1, ftab, lnzmax):
-    """ln z of F(u) + n1 u = ln q in the first layer, by safeguarded Newton on the tabulated F.
+def _seed_H(ftab, n1, sx):
+    """Bilinear H(n1, s) from the seed table, or NaN where n1 is outside its range."""
+    m = int(ftab[3])
+    o = 4 + 2 * (m + 1)
+    nn, ns, nlo, inv_dn = int(ftab[o]), int(ftab[o + 1]), ftab[o + 2], ftab[o + 3]
+    fi = (n1 - nlo) * inv_dn
+    if not (0.0 <= fi <= nn):
+        return np.nan
+    i = min(int(fi), nn - 1)
+    ti = fi - i
+    fj = sx * ns
+    j = min(int(fj), ns - 1)
+    tj = fj - j
+    base = o + 4 + i * (ns + 1) + j
+    h00 = ftab[base]
+    h01 = ftab[base + 1]
+    h10 = ftab[base + ns + 1]
+    h11 = ftab[base + ns + 2]
+    return (h00 * (1.0 - tj) + h01 * tj) * (1.0 - ti) + (h10 * (1.0 - tj) + h11 * tj) * ti
 
-    Returns (u, buried). G(u) = F(u) + n1 u is increasing (F' >= 0 below z_max), so the root is
-    bracketed by [ln 1e-9, ln z_max]; Newton from the rigid/deflected closed-form seed is held in
-    the bracket by bisection. Each step costs a table look-up, no exp or log.
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def _sinkage_first_layer(lnq, n1, ftab, lnzmax):
+    """ln z of G(u) = F(u) + n1 u = ln q in the first layer, by safeguarded Newton on the tabulated F.
+
+    Returns (u, buried). G is increasing (F' >= 0 below z_max), so [ln 1e-9, ln z_max] brackets the
+    root. The seed comes from the seed table (else from contact lengths frozen at the table's
+    ends, which bound the root); Newton steps on the tabulated F (a look-up, no exp or log) are
+    held in the bracket by bisection, and stop once a step is below 1e-7 (the error is then ~1e-14).
     """
+    m = int(ftab[3])
     lo, hi = ftab[0], lnzmax
-    Fhi, _ = _F(ftab, hi)
-    if Fhi + n1 * hi < lnq:
+    Flo = ftab[4]
+    Fhi = ftab[4 + m]
+    glo = Flo + n1 * lo
+    ghi = Fhi + n1 * hi
+    if ghi < lnq:
         return hi, True
-    Flo, _ = _F(ftab, lo)
-    if Flo + n1 * lo >= lnq:
+    if glo >= lnq:
         return lo, False
-    # seed: the first layer's root for a contact length frozen at the top of the table (an under-
-    # estimate of L there, so the seed lies above the root) or at z -> 0 (deflected tire)
-    u = (lnq - Fhi) / n1
-    ud = (lnq - Flo) / n1
-    if ud < u:
-        u = ud
+    H = _seed_H(ftab, n1, (lnq - glo) / (ghi - glo))
+    if H == H:
+        u = (lnq - H) / n1
+    else:
+        u = min((lnq - Fhi) / n1, (lnq - Flo) / n1)
     if not (lo < u < hi):
         u = 0.5 * (lo + hi)
     for _ in range(60):
@@ -301,7 +358,7 @@ def _sinkage_first_layer(lnq, n1, ftab, lnzmax):
         else:
             lo = u
         un = u - f / (dF + n1)
-        if abs(un - u) < 1e-12:           # quadratic convergence: the error is now ~1e-20
+        if abs(un - u) < 1e-7:            # quadratic convergence: the error is now ~1e-14
             return un, False
         if not (lo < un < hi):
             un = 0.5 * (lo + hi)

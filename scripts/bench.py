@@ -7,8 +7,9 @@
 2. the I/O floor: the same run with the physics replaced by copying inputs into the outputs
    (same readers, chunking, threads, writers and COG conversion);
 3. the full ``run``;
-4. the per-cell work alone (database lookup + fused kernel) on in-memory arrays (a window of
-   the same theatre), one thread, best of three;
+4. the per-cell work alone on in-memory arrays (a window of the same theatre), one thread, best
+   of three: the pipeline's per-chunk model call (soil lookup + wheel model in one pass), and the
+   table tools' two-step path with its parts;
 5. prints a table and, as its last line, one JSON object: cells, io_floor_s, pipeline_s, ratio,
    kernel_mcells_per_s_per_core, peak_rss_mb (of the full run), and more.
 
@@ -123,15 +124,19 @@ class RssSampler:
 
 
 def kernel_rate(folder: Path, side=1024):
-    """Cells per second per core of the per-cell work on in-memory arrays, one thread.
+    """Cells per second per core of the per-cell work on in-memory arrays, one thread, best of three.
 
     The arrays are a ``side`` x ``side`` window of the generated theatre (spatially coherent, as
-    real inputs are); slope by numpy gradient. Returns (lookup + kernel, kernel only, lookup only).
+    real inputs are, read in the pipeline's dtypes); slope by numpy gradient. Returns a dict:
+    ``map`` the pipeline's per-chunk model call (range checks, soil lookup and wheel model in one
+    pass, float32 output stack: ``pipeline._model_block``); ``table`` the table tools' path
+    (``soil_from_database`` + ``evaluate_cells``) and its two parts ``soil`` and ``wheel``.
     """
     import rasterio
 
-    from ngnrmm_map.config import load_vehicle
+    from ngnrmm_map.config import ModelOptions, load_vehicle
     from ngnrmm_map.model import Gear, evaluate_cells, soil_from_database
+    from ngnrmm_map.pipeline import _model_block
     from ngnrmm_map.soil.database import SoilDatabase
 
     db = SoilDatabase.from_csv(REPO / "configs/st_database.csv")
@@ -140,23 +145,33 @@ def kernel_rate(folder: Path, side=1024):
 
     def rd(name):
         with rasterio.open(folder / name) as ds:
-            return ds.read(1, window=win).astype(np.float64)
+            return ds.read(1, window=win)
 
-    cls = rd("uscs.tif").astype(np.int64)
+    cls = rd("uscs.tif")
     w, rho, temp, depth = rd("moisture_pct.tif"), rd("dry_density_g_cm3.tif"), rd("temperature_c.tif"), rd("layer_depth_m.tif")
-    grade = np.hypot(*np.gradient(rd("dem.tif"), 10.0))
+    grade = np.hypot(*np.gradient(rd("dem.tif").astype(np.float64), 10.0))
     n = cls.size
-    s = soil_from_database(db, cls[:64], w[:64], rho[:64], temp[:64], depth[:64], g.width, g.lug_fraction)
-    evaluate_cells(s, g, grade[:64])                                       # compile / warm up
-    best = (np.inf, np.inf)
+    kw = dict(db=db, gear=g, options=ModelOptions(), paths={k: k for k in ("moisture", "density", "temperature", "layer_depth")})
+
+    def table_path():
+        s = soil_from_database(db, cls, w, rho, temp, depth, g.width, g.lug_fraction)
+        t = time.perf_counter()
+        evaluate_cells(s, g, grade)
+        return time.perf_counter() - t
+
+    _model_block(cls[:8], w[:8], rho[:8], temp[:8], depth[:8], grade[:8], **kw)      # compile / warm up
+    table_path()
+    best = {"map": np.inf, "table": np.inf, "wheel": np.inf}
     for _ in range(3):                                                     # best of three: noisy machines
         t0 = time.perf_counter()
-        s = soil_from_database(db, cls, w, rho, temp, depth, g.width, g.lug_fraction)
+        _model_block(cls, w, rho, temp, depth, grade, **kw)
         t1 = time.perf_counter()
-        evaluate_cells(s, g, grade)
+        wheel = table_path()
         t2 = time.perf_counter()
-        best = (min(best[0], t1 - t0), min(best[1], t2 - t1))
-    return n / sum(best) / 1e6, n / best[1] / 1e6, n / best[0] / 1e6
+        best = {"map": min(best["map"], t1 - t0), "table": min(best["table"], t2 - t1), "wheel": min(best["wheel"], wheel)}
+    rate = {k: n / v / 1e6 for k, v in best.items()}
+    rate["soil"] = n / (best["table"] - best["wheel"]) / 1e6
+    return rate
 
 
 def main(argv=None):
@@ -191,10 +206,11 @@ def main(argv=None):
             man = run_pipeline(run, out_dir=work / "run", overwrite=True, progress=False)
             res["pipeline_s"] = round(time.perf_counter() - t, 2)
     res["ratio"] = round(res["pipeline_s"] / res["io_floor_s"], 3)
-    total, kern, lookup = kernel_rate(work)
-    res["kernel_mcells_per_s_per_core"] = round(total, 3)
-    res["wheel_kernel_only_mcells_per_s"] = round(kern, 3)
-    res["soil_lookup_only_mcells_per_s"] = round(lookup, 3)
+    rate = kernel_rate(work)
+    res["kernel_mcells_per_s_per_core"] = round(rate["map"], 3)
+    res["table_path_mcells_per_s"] = round(rate["table"], 3)
+    res["wheel_kernel_only_mcells_per_s"] = round(rate["wheel"], 3)
+    res["soil_lookup_only_mcells_per_s"] = round(rate["soil"], 3)
     res["peak_rss_mb"] = round(m_run.peak / 2**20, 1)
     res["io_floor_peak_rss_mb"] = round(m_io.peak / 2**20, 1)
     res["pipeline_mcells_per_s"] = round(res["cells"] / res["pipeline_s"] / 1e6, 3)
