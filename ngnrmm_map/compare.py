@@ -36,7 +36,7 @@ from . import __version__, codes
 from .config import load_run
 from .errors import InputError, OutputExistsError
 from .pipeline import FLOAT_NODATA, OutputSpec, _to_cog, build_inputs, target_grid
-from .terrain import grade_from_dem
+from .terrain import grade_layer
 
 #: Agreement codes of ``go_agreement.tif``.
 AGREEMENT = {1: "both_go", 2: "both_nogo", 3: "a_only_go", 4: "b_only_go"}
@@ -149,8 +149,8 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
     if (grid.width, grid.height) != (a["grid"][2], a["grid"][3]) or not grid.transform.almost_equals(a["grid"][1]):
         raise InputError("run A's configuration no longer gives the grid of its outputs (inputs changed "
                          "since the run?)", path=cfg, layer="grid")
-    layers, _paths = build_inputs(run, grid, strip_rows)
-    slope_pct = 100.0 * grade_from_dem(layers["dem"], grid)
+    layers, paths = build_inputs(run, grid, strip_rows)
+    slope_pct = 100.0 * grade_layer(paths["dem"], grid, strip_rows)
     width, height = grid.width, grid.height
     n_cls = max(codes.DEFAULT_USCS_CODES) + 1
     n_band = len(MOISTURE_BANDS) - 1

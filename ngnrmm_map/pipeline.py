@@ -33,7 +33,7 @@ from .grid import Grid
 from .kernel import MAP_FIELDS, run_map_kernel
 from .model import Gear, evaluate_cells, soil_from_database
 from .soil.database import SoilDatabase
-from .terrain import constant_layer, grade_from_dem, raster_classes, raster_layer, vector_classes
+from .terrain import constant_layer, grade_layer, raster_classes, raster_layer, vector_classes
 
 log = logging.getLogger(__name__)
 
@@ -352,7 +352,7 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
     db = SoilDatabase.from_csv(run.database_path)
     grid = target_grid(run)
     layers, paths = build_inputs(run, grid, chunks)
-    grade = grade_from_dem(layers["dem"], grid)
+    grade = grade_layer(paths["dem"], grid, chunks)
     gear = Gear.from_vehicle(run.vehicle)
     if run.model.name == CI:
         from .cone_index_model import check_vehicle

@@ -203,8 +203,26 @@ def horn_grade(dem_block, xres, yres):
     return out
 
 
-def grade_from_dem(dem: da.Array, grid: Grid) -> da.Array:
-    """Grade tan(theta) on chunks with a one-cell halo (edges use the nearest cell)."""
+def grade_layer(path, grid: Grid, chunks: int) -> da.Array:
+    """Grade tan(theta) [-] per chunk, each from its own DEM window read with a one-cell halo.
+
+    The halo is read from disk with the chunk (edges of the grid repeat the nearest cell), so no
+    chunk depends on its neighbours: memory stays bounded by the chunks in flight, whatever the
+    theatre's size (a ``map_overlap`` keeps neighbouring chunks alive until all their neighbours
+    are done).
+    """
+    src = WarpedRasterSource(path, grid, "dem")
+    H, W = grid.shape
     xres, yres = grid.res
-    return da.map_overlap(horn_grade, dem, depth=1, boundary="nearest", dtype=np.float32,
-                          xres=xres, yres=yres)
+
+    def block(block_info=None):
+        (r0, r1), (c0, c1) = block_info[None]["array-location"]
+        R0, R1, C0, C1 = max(r0 - 1, 0), min(r1 + 1, H), max(c0 - 1, 0), min(c1 + 1, W)
+        z = src[R0:R1, C0:C1]
+        pad = ((1 - (r0 - R0), 1 - (R1 - r1)), (1 - (c0 - C0), 1 - (C1 - c1)))
+        if any(any(p) for p in pad):
+            z = np.pad(z, pad, mode="edge")
+        return horn_grade(z, xres, yres)[1:-1, 1:-1]
+
+    return da.map_blocks(block, dtype=np.float32, chunks=da.core.normalize_chunks((chunks, chunks), grid.shape),
+                         name=f"grade-{abs(hash((src.path, grid)))}")
