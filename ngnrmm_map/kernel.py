@@ -586,7 +586,7 @@ MAP_FIELDS = ("go", "speed_kph", "limiting_factor", "sinkage_m", "motion_resista
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
-def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull_a, ftab, gtab, stack):
+def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull_a, ftab, gtab, stack, extents):
     """Soil lookup and wheel model for the cells of one map chunk, block by block, into ``stack``.
 
     ``cls`` ... ``grade`` are 1-D views of the chunk's inputs (class codes, moisture %, dry
@@ -595,7 +595,8 @@ def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull
     gear's size-1 arrays in :func:`wheel_kernel`'s order. ``stack`` is (len(MAP_FIELDS), n)
     float32. Calls the same two kernels as the table tools, on blocks of :data:`MAP_BLOCK` cells
     whose scratch stays in cache, and writes only the map's fields (no float64 temporaries the
-    size of the chunk).
+    size of the chunk). ``extents`` (4, 2) receives the min and max (NaN ignored) of moisture,
+    density, temperature and depth, for the range checks.
     """
     n = cls.size
     B = MAP_BLOCK
@@ -614,6 +615,9 @@ def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull
     (R, b, delta, Ww, N, clear, i_d, mu_v, fmu, fref, P, eta, vmax, vmin) = gear
     slip = i_d
     nan = np.nan
+    for k in range(4):
+        extents[k, 0] = np.inf
+        extents[k, 1] = -np.inf
     for s0 in range(0, n, B):
         m = min(B, n - s0)
         for j in range(m):
@@ -622,6 +626,15 @@ def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull
             tf[j] = temp[s0 + j]
             df[j] = depth[s0 + j]
             gf[j] = grade[s0 + j]
+        for k, a in enumerate((wf, rf, tf, df)):
+            lo, hi = extents[k, 0], extents[k, 1]
+            for j in range(m):
+                v = a[j]
+                if v < lo:
+                    lo = v
+                if v > hi:
+                    hi = v
+            extents[k, 0], extents[k, 1] = lo, hi
         soil_kernel(cls[s0:s0 + m], wf[:m], rf[:m], tf[:m], df[:m], rows, slot_of_code, start, count, smin,
                     smax, gs, width, lug, bernstein, second_layer, frozen_below, beh_w, beh_r, beh_u, zref,
                     s_tol, True, out_f[:, :m], out_b[:, :m])
@@ -651,7 +664,8 @@ def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull
 
 
 def run_map_kernel(db, cls, w, rho, temp, depth, grade, gear, options, bulldozing_a=0.0):
-    """The map's output stack (``MAP_FIELDS`` x chunk shape, float32) for one chunk of inputs.
+    """The map's output stack (``MAP_FIELDS`` x chunk shape, float32) for one chunk of inputs, and
+    the (min, max) of moisture, density, temperature and depth (NaN where all NaN).
 
     The same model as ``soil_from_database`` + ``evaluate_cells`` (tested to agree), in one pass.
     ``gear`` is a :class:`ngnrmm_map.model.Gear` with scalar values; inputs are same-shape arrays.
@@ -670,9 +684,11 @@ def run_map_kernel(db, cls, w, rho, temp, depth, grade, gear, options, bulldozin
                                 gear.firm_slip_ref, gear.power_W, gear.efficiency, gear.max_speed, gear.min_speed))
     stack = np.empty((len(MAP_FIELDS),) + tuple(shape), np.float32)
     flat = [np.ascontiguousarray(a).reshape(-1) for a in (cls, w, rho, temp, depth, grade)]
+    extents = np.empty((4, 2))
     map_kernel(*flat, soil_args, g, bool(gear.has_powertrain), float(bulldozing_a), gear_sinkage_table(gear),
-               G_TABLE, stack.reshape(len(MAP_FIELDS), -1))
-    return stack
+               G_TABLE, stack.reshape(len(MAP_FIELDS), -1), extents)
+    extents[extents[:, 0] > extents[:, 1]] = np.nan
+    return stack, [tuple(e) for e in extents]
 
 
 def _arr(x, dtype=np.float64):

@@ -108,31 +108,41 @@ def map_extensions(options):
     return options.model_copy(update={"extensions": keep}), skipped
 
 
-def _check_range(a, lo, hi, layer, path, what):
+#: Physical ranges of the state layers: (layer, min, max, units); checked on every chunk.
+_RANGES = (("moisture", 0.0, 1000.0, "% (gravimetric, dry basis)"), ("density", 0.5, 2.8, "g/cm3"),
+           ("temperature", -80.0, 80.0, "degC"), ("layer_depth", 0.0, None, "m"))
+
+
+def _extent(a):
     with np.errstate(invalid="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)      # an all-nodata chunk
-        amin, amax = float(np.nanmin(a)), float(np.nanmax(a))
-    if not np.isfinite(amin):
-        return
-    if (lo is not None and amin < lo) or (hi is not None and amax > hi):
-        rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
-        raise InputError(f"values out of physical range: found {amin:.4g}..{amax:.4g} {what}, expected {rng}",
-                         path=path, layer=layer)
+        return float(np.nanmin(a)), float(np.nanmax(a))
+
+
+def _check_ranges(extents, paths):
+    """Raise InputError naming the file and layer if a chunk's (min, max) leaves a layer's range."""
+    for (layer, lo, hi, what), (amin, amax) in zip(_RANGES, extents):
+        if not np.isfinite(amin):
+            continue
+        if (lo is not None and amin < lo) or (hi is not None and amax > hi):
+            rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
+            raise InputError(f"values out of physical range: found {amin:.4g}..{amax:.4g} {what}, expected {rng}",
+                             path=paths[layer], layer=layer)
 
 
 def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, vehicle=None, fused=True):
-    _check_range(w, 0.0, 1000.0, "moisture", paths["moisture"], "% (gravimetric, dry basis)")
-    _check_range(rho, 0.5, 2.8, "density", paths["density"], "g/cm3")
-    _check_range(temp, -80.0, 80.0, "temperature", paths["temperature"], "degC")
-    _check_range(depth, 0.0, None, "layer_depth", paths["layer_depth"], "m")
+    bull = [e for e in options.extensions if e["name"] == "bulldozing"]
+    if fused and options.name != CI and len(bull) == len(options.extensions):
+        # the map's own pass: soil lookup and wheel model block by block, float32 out, the
+        # layers' extents taken on the way (kernel.map_kernel; the same kernels as below, tested
+        # to agree). Out-of-range input raises before the chunk is written.
+        stack, extents = run_map_kernel(db, cls, w, rho, temp, depth, grade, gear, options,
+                                        sum(e.get("parameters", {}).get("a", 0.0) for e in bull))
+        _check_ranges(extents, paths)
+        return stack
+    _check_ranges([_extent(a) for a in (w, rho, temp, depth)], paths)
     if options.name == CI:
         return _ci_block(cls, w, rho, temp, grade, db=db, gear=gear, options=options, vehicle=vehicle)
-    bull = [e for e in options.extensions if e["name"] == "bulldozing"]
-    if fused and len(bull) == len(options.extensions):
-        # the map's own pass: soil lookup and wheel model block by block, float32 out
-        # (kernel.map_kernel; the same kernels as below, tested to agree)
-        return run_map_kernel(db, cls, w, rho, temp, depth, grade, gear, options,
-                              sum(e.get("parameters", {}).get("a", 0.0) for e in bull))
     soil = soil_from_database(db, cls, w, rho, temp, depth, gear.width, gear.lug_fraction, options)
     soil.valid = soil.valid & np.isfinite(grade)
     covariates = None

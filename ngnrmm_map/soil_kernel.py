@@ -76,6 +76,7 @@ def soil_kernel(cls, w, rho, temp, depth, rows, slot_of_code, start, count, smin
     """
     nan = np.nan
     f = min(max(lug, 0.0), 1.0)
+    lnzref = math.log(zref)
     for i in range(cls.size):
         code = cls[i]
         slot = slot_of_code[code] if 0 <= code < 256 else -1
@@ -122,8 +123,8 @@ def soil_kernel(cls, w, rho, temp, depth, rows, slot_of_code, start, count, smin
         t = min(max(t, 0.0), 1.0)
         n1 = _lin(rows, j, j1, t, 1)
         n2 = _lin(rows, j, j1, t, 8)
-        zn1 = zref ** n1 if 0.0 < t < 1.0 else 1.0
-        zn2 = zref ** n2 if 0.0 < t < 1.0 else 1.0
+        zn1 = math.exp(n1 * lnzref) if 0.0 < t < 1.0 else 1.0
+        zn2 = math.exp(n2 * lnzref) if 0.0 < t < 1.0 else 1.0
         kc = _mod(rows, j, j1, t, 10, 14, zn1)
         kphi = _mod(rows, j, j1, t, 11, 15, zn1)
         kc2 = _mod(rows, j, j1, t, 12, 16, zn2)
