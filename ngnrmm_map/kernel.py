@@ -483,8 +483,9 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
             lf[i] = _NODATA
             continue
         L = _contact(z, r_, dl)
-        if not buried and z <= di and L > 0.0 and z > _Z_FLOOR:
-            # at the root of the first layer b L p = W: no power of z needed
+        if not buried and z <= di and L > 0.0 and z > 1.001 * _Z_FLOOR:
+            # at a root inside the first layer b L p = W: no power of z needed (not at the
+            # 1e-9 m floor, where the capacity exceeds the load)
             pz = W / (b_ * L)
             integ = pz * z / (n1i + 1.0)
         else:

@@ -131,3 +131,21 @@ def test_inverse_slip_factor_table_against_bisection():
     assert np.all(np.abs(got / ref - 1) <= tol)
     assert _inverse_g(0.0, G_TABLE) == 0.0
     assert _inverse_g(1e-300, G_TABLE) == pytest.approx(2e-300, rel=1e-9)     # g(x) ~ x/2 at 0
+
+
+@pytest.mark.parametrize("deflection", [0.0, 0.004, 0.05])
+def test_tabulated_sinkage_for_one_gear_against_reference(deflection):
+    """One gear (the map's case): sinkage from the per-gear tables, including n outside the seed
+    table's [0.05, 4], near-buried and near-floor cells, against the numpy bisection (1e-8)."""
+    rng = np.random.default_rng(int(deflection * 1000) + 1)
+    n = 20000
+    nexp = np.concatenate([rng.uniform(0.02, 4.6, n - 2000), rng.uniform(0.04, 0.06, 1000), rng.uniform(3.9, 4.1, 1000)])
+    s = soil_from_parameters(nexp, 10 ** rng.uniform(-1, 2, n), 10 ** rng.uniform(1, 5, n),
+                             rng.uniform(0, 15, n), rng.uniform(15, 40, n), rng.uniform(0.005, 0.04, n), 0.25)
+    g = Gear(radius=0.4, width=0.25, deflection=deflection, wheel_load=5000.0, n_axles=2.0, lug_fraction=0.3)
+    grade = rng.uniform(0, 0.5, n)
+    ref = evaluate_cells(s, g, grade, backend="numpy")
+    _compare(ref, evaluate_cells(s, g, grade))
+    z = ref["sinkage_m"]
+    assert ref["buried"].any() and (~ref["buried"]).sum() > n // 2     # both regimes exercised
+    assert np.nanmin(z) < 1e-3 and np.nanmax(z[~ref["buried"]]) > 0.1
