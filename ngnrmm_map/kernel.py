@@ -176,6 +176,8 @@ def _sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r
 
 
 # ------------------------------------------------------------------ tabulated inverses
+#: Cells per block of the wheel kernel's sinkage passes.
+_BLOCK = 256
 #: Nodes of the per-gear table of F(u) = ln L(e^u) (contact length at sinkage z = e^u).
 _F_NODES = 2048
 #: Nodes of the table of h(y) = x(y) (1 - y), the inverse of the slip factor g (module level).
@@ -325,31 +327,51 @@ def _seed_H(ftab, n1, sx):
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
-def _sinkage_first_layer(lnq, n1, ftab, lnzmax):
-    """ln z of G(u) = F(u) + n1 u = ln q in the first layer, by safeguarded Newton on the tabulated F.
-
-    Returns (u, buried). G is increasing (F' >= 0 below z_max), so [ln 1e-9, ln z_max] brackets the
-    root. The seed comes from the seed table (else from contact lengths frozen at the table's
-    ends, which bound the root); Newton steps on the tabulated F (a look-up, no exp or log) are
-    held in the bracket by bisection, and stop once a step is below 1e-7 (the error is then ~1e-14).
-    """
+def _first_layer_seed(lnq, n1, ftab, lnzmax):
+    """(status, u): 1 buried (u = ln z_max), 2 at the 1e-9 m floor (u = its log), 0 a root inside
+    the table with seed u. G(u) = F(u) + n1 u is increasing (F' >= 0 below z_max), so the table's
+    ends decide the first two. The seed comes from the seed table, else from contact lengths
+    frozen at the table's ends (which bound the root)."""
     m = int(ftab[3])
-    lo, hi = ftab[0], lnzmax
+    lo = ftab[0]
     Flo = ftab[4]
     Fhi = ftab[4 + m]
     glo = Flo + n1 * lo
-    ghi = Fhi + n1 * hi
+    ghi = Fhi + n1 * lnzmax
     if ghi < lnq:
-        return hi, True
+        return 1, lnzmax
     if glo >= lnq:
-        return lo, False
+        return 2, lo
     H = _seed_H(ftab, n1, (lnq - glo) / (ghi - glo))
     if H == H:
         u = (lnq - H) / n1
     else:
         u = min((lnq - Fhi) / n1, (lnq - Flo) / n1)
-    if not (lo < u < hi):
-        u = 0.5 * (lo + hi)
+    if not (lo < u < lnzmax):
+        u = 0.5 * (lo + lnzmax)
+    return 0, u
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def _newton_F(ftab, u, n1, lnq, lo, hi):
+    """One Newton step on G(u) = F(u) + n1 u - ln q with the tabulated F, kept in [lo, hi]."""
+    Fu, dF = _F(ftab, u)
+    un = u - (Fu + n1 * u - lnq) / (dF + n1)
+    return min(max(un, lo), hi)
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def _sinkage_first_layer(lnq, n1, ftab, lnzmax):
+    """ln z of G(u) = F(u) + n1 u = ln q in the first layer, by safeguarded Newton on the tabulated F.
+
+    Returns (u, buried). From :func:`_first_layer_seed`, Newton steps on the tabulated F (a
+    look-up, no exp or log) are held in the bracket [ln 1e-9, ln z_max] by bisection, and stop
+    once a step is below 1e-7 (the error is then ~1e-14).
+    """
+    status, u = _first_layer_seed(lnq, n1, ftab, lnzmax)
+    if status != 0:
+        return u, status == 1
+    lo, hi = ftab[0], lnzmax
     for _ in range(60):
         Fu, dF = _F(ftab, u)
         f = Fu + n1 * u - lnq
@@ -376,12 +398,13 @@ def _g(x):
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
-def _mu_t(i, L, b, W, c, tphi, K, firm, fmu, fref):
+def _mu_t(i, A, KL, firm, fmu, fref):
+    """Gross traction coefficient at slip i: A g(|i| L / K) on soil (A = b L c / W + tan phi,
+    ``KL`` = K / L), fmu (1 - e^(-|i|/i_ref)) on a firm surface; odd in i."""
     s = 1.0 if i > 0 else (-1.0 if i < 0 else 0.0)
     if firm:
         return s * fmu * -math.expm1(-abs(i) / fref)
-    x = abs(i) * L / K
-    return s * (b * L * c / W + tphi) * _g(x)
+    return s * A * _g(abs(i) / KL)
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
@@ -419,15 +442,16 @@ def _inverse_g(y, gtab):
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
-def _operating_slip(mu_req, i_d, L, b, W, c, tphi, K, firm, fmu, fref, mu_design, gtab):
+def _operating_slip(mu_req, i_d, A, KL, firm, fmu, fref, mu_design, gtab):
+    """Slip at which the traction coefficient reaches mu_req (0 below zero, i_d at or above the
+    design traction): the inverse of :func:`_mu_t`."""
     if mu_req <= 0.0:
         return 0.0
     if mu_req >= mu_design:
         return i_d
     if firm:
         return -fref * math.log(1.0 - mu_req / fmu)
-    A = b * L * c / W + tphi
-    return _inverse_g(mu_req / A, gtab) * K / L
+    return _inverse_g(mu_req / A, gtab) * KL
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
@@ -449,131 +473,179 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
     # does not change (always, in a map).
     gW, gb, gR, gd = np.nan, np.nan, np.nan, np.nan
     zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    for i in range(n):
-        r_ = _pick(R, i)
-        b_ = _pick(b, i)
-        dl = _pick(delta, i)
-        W = _pick(Ww, i)
-        if W != gW or b_ != gb or r_ != gR or dl != gd:
-            gW, gb, gR, gd = W, b_, r_, dl
-            zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = gear_constants(W, b_, r_, dl)
-        Na = _pick(N, i)
-        idz = _pick(i_d, i)
-        muv = _pick(mu_v, i)
-        fm = _pick(fmu, i)
-        fr = _pick(fref, i)
-        g = abs(G[i])
-        isfirm = firm[i]
-        isimp = imp[i]
-        k1i, n1i, di = k1[i], n1[i], d[i]
-        z = 0.0
-        buried = False
-        if not (isfirm or isimp) and W > 0.0:
-            if use_ftab and di >= zmax:
-                u, buried = _sinkage_first_layer(lnW - lnb - math.log(k1i), n1i, ftab, lnzmax)
-                z = zmax if buried else math.exp(u)
+    lo = ftab[0] if use_ftab else 0.0
+    # Cells go in blocks of _BLOCK, the sinkage in passes over the block: seeds, then two Newton
+    # steps on the tabulated F for every cell of the block, then the check. Within a pass the
+    # cells are independent, so the CPU overlaps their look-ups and divisions instead of waiting
+    # on one cell's chain of them.
+    zb = np.zeros(_BLOCK)
+    bb = np.zeros(_BLOCK, np.bool_)
+    ub = np.zeros(_BLOCK)
+    qb = np.zeros(_BLOCK)
+    sb = np.zeros(_BLOCK)
+    st = np.zeros(_BLOCK, np.int64)
+    for s0 in range(0, n, _BLOCK):
+        mb = min(_BLOCK, n - s0)
+        for j in range(mb):
+            i = s0 + j
+            r_ = _pick(R, i)
+            b_ = _pick(b, i)
+            dl = _pick(delta, i)
+            W = _pick(Ww, i)
+            if W != gW or b_ != gb or r_ != gR or dl != gd:
+                gW, gb, gR, gd = W, b_, r_, dl
+                zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = gear_constants(W, b_, r_, dl)
+            st[j] = 4                                   # no sinkage (firm, impassable, no load)
+            zb[j] = 0.0
+            bb[j] = False
+            if firm[i] or imp[i] or not W > 0.0:
+                continue
+            if use_ftab and d[i] >= zmax:
+                lnq = lnW - lnb - math.log(k1[i])
+                status, u = _first_layer_seed(lnq, n1[i], ftab, lnzmax)
+                st[j] = status
+                qb[j] = lnq
+                ub[j] = u
+                if status == 1:
+                    zb[j] = zmax
+                    bb[j] = True
+                elif status == 2:
+                    zb[j] = math.exp(u)
             else:
-                z, buried = _sinkage(W, b_, r_, dl, k1i, n1i, k2[i], n2[i], di, zmax, lnzmax, lnW, lnb,
-                                     half_l2r, half_ld2)
-        if not (valid[i] and math.isfinite(z)):
-            for j in range(out.shape[0]):
-                out[j, i] = nan
-            out[1, i] = 0.0
-            out[2, i] = 0.0
-            lf[i] = _NODATA
-            continue
-        L = _contact(z, r_, dl)
-        if not buried and z <= di and L > 0.0 and z > 1.001 * _Z_FLOOR:
-            # at a root inside the first layer b L p = W: no power of z needed (not at the
-            # 1e-9 m floor, where the capacity exceeds the load)
-            pz = W / (b_ * L)
-            integ = pz * z / (n1i + 1.0)
-        else:
-            pz, integ = _p_and_integral(z, k1i, n1i, k2[i], n2[i], di)
-        mu_soil = 0.0
-        if isimp:
-            mu_soil = nan
-        elif not isfirm:
-            mu_soil = b_ * integ / W / Na
-            if bull_a != 0.0:
-                mu_soil += bull_a * (z / r_) ** 2 / Na
-        pz_ex = (not isfirm) and math.isfinite(pmax[i]) and pz > pmax[i]
-        tphi = phi[i] if phi_is_tan else math.tan(phi[i])
-        ci = c[i]
-        Ki = K[i]
-        s_rep = slip[i] if slip.size > 1 else slip[0]
-        mu_des = _mu_t(idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr)
-        mu_rep = mu_des if s_rep == idz else _mu_t(s_rep, L, b_, W, ci, tphi, Ki, isfirm, fm, fr)
-        dp = mu_rep - mu_soil - muv
-        nwl = 2.0 * Na if has_power else 1.0
-        out[0, i] = z
-        out[1, i] = 1.0 if buried else 0.0
-        out[2, i] = 1.0 if pz_ex else 0.0
-        out[3, i] = mu_soil
-        out[4, i] = mu_rep
-        out[5, i] = dp
-        out[6, i] = dp * W * nwl
-        out[7, i] = 100.0 * (mu_des - mu_soil - muv)
-        mu_up = mu_soil + muv + g
-        mu_dn = mu_soil + muv - g
-        s_up = _operating_slip(mu_up, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des, gtab)
-        out[8, i] = nan if isimp else s_up
-        if not has_power:
-            for j in range(9, out.shape[0]):
-                out[j, i] = nan
-            lf[i] = 0
-            continue
-        if isimp:
-            out[9, i] = nan
-            out[10, i] = 0.0
-            out[11, i] = 0.0
-            out[12, i] = 0.0
-            out[13, i] = 0.0
-            lf[i] = _LF_NON_SOIL
-            continue
-        Pw = _pick(P, i)
-        et = _pick(eta, i)
-        vx = _pick(vmax, i)
-        vn = _pick(vmin, i)
-        weight = W * 2.0 * Na
-        vref = vn if vn > 0.5 * _KPH else 0.5 * _KPH
-        out[9, i] = 100.0 * (et * Pw / (weight * vref) - mu_soil - muv)
-        cos_t = 1.0 / math.sqrt(1.0 + g * g)
-        wn = weight * cos_t
-        v_wu = min(et * Pw / (wn * mu_up), vx) if mu_up > 0.0 else vx
-        v_up = v_wu * (1.0 - s_up)
-        if mu_dn > 0.0:
-            s_dn = _operating_slip(mu_dn, idz, L, b_, W, ci, tphi, Ki, isfirm, fm, fr, mu_des, gtab)
-            v_dn = min(et * Pw / (wn * mu_dn), vx) * (1.0 - s_dn)
-        else:
-            v_dn = vx
-        no_traction = mu_up > mu_des
-        no_braking = (-mu_dn) > mu_des
-        sinks = buried or z >= _pick(clear, i)
-        too_slow = v_up < vn
-        code = _LF_MAX_SPEED if v_wu >= vx else _LF_POWER
-        if too_slow:
-            code = _LF_MIN_SPEED
-        if no_braking:
-            code = _LF_BRAKING
-        if no_traction:
-            code = _LF_TRACTION
-        if sinks:
-            code = _LF_SINKAGE
-        go = not (sinks or no_traction or no_braking or too_slow)
-        lf[i] = code
-        if go:
-            sm = v_up + v_dn
-            smg = 2.0 * v_up * v_dn / sm if sm > 0.0 else 0.0
-            out[10, i] = v_up
-            out[11, i] = v_dn
-            out[12, i] = smg / _KPH
-            out[13, i] = 1.0
-        else:
-            out[10, i] = 0.0
-            out[11, i] = 0.0
-            out[12, i] = 0.0
-            out[13, i] = 0.0
+                st[j] = 3
+                zb[j], bb[j] = _sinkage(W, b_, r_, dl, k1[i], n1[i], k2[i], n2[i], d[i], zmax, lnzmax, lnW, lnb,
+                                        half_l2r, half_ld2)
+        if use_ftab:
+            for _ in range(2):
+                for j in range(mb):
+                    if st[j] == 0:
+                        u = ub[j]
+                        un = _newton_F(ftab, u, n1[s0 + j], qb[j], lo, lnzmax)
+                        sb[j] = un - u
+                        ub[j] = un
+            for j in range(mb):
+                if st[j] == 0:
+                    u = ub[j]
+                    if not abs(sb[j]) < 1e-7:          # not converged in two steps: safeguarded solve
+                        u, _b = _sinkage_first_layer(qb[j], n1[s0 + j], ftab, lnzmax)
+                    zb[j] = math.exp(u)
+        for j in range(mb):
+            i = s0 + j
+            z = zb[j]
+            buried = bb[j]
+            r_ = _pick(R, i)
+            b_ = _pick(b, i)
+            dl = _pick(delta, i)
+            W = _pick(Ww, i)
+            Na = _pick(N, i)
+            idz = _pick(i_d, i)
+            muv = _pick(mu_v, i)
+            fm = _pick(fmu, i)
+            fr = _pick(fref, i)
+            g = abs(G[i])
+            isfirm = firm[i]
+            isimp = imp[i]
+            k1i, n1i, di = k1[i], n1[i], d[i]
+            if not (valid[i] and math.isfinite(z)):
+                for k in range(out.shape[0]):
+                    out[k, i] = nan
+                out[1, i] = 0.0
+                out[2, i] = 0.0
+                lf[i] = _NODATA
+                continue
+            L = _contact(z, r_, dl)
+            if not buried and z <= di and L > 0.0 and z > 1.001 * _Z_FLOOR:
+                # at a root inside the first layer b L p = W: no power of z needed (not at the
+                # 1e-9 m floor, where the capacity exceeds the load)
+                pz = W / (b_ * L)
+                integ = pz * z / (n1i + 1.0)
+            else:
+                pz, integ = _p_and_integral(z, k1i, n1i, k2[i], n2[i], di)
+            mu_soil = 0.0
+            if isimp:
+                mu_soil = nan
+            elif not isfirm:
+                mu_soil = b_ * integ / (W * Na)
+                if bull_a != 0.0:
+                    mu_soil += bull_a * (z / r_) ** 2 / Na
+            pz_ex = (not isfirm) and math.isfinite(pmax[i]) and pz > pmax[i]
+            tphi = phi[i] if phi_is_tan else math.tan(phi[i])
+            A = b_ * L * c[i] / W + tphi                # traction coefficient's soil factor
+            KL = K[i] / L
+            s_rep = slip[i] if slip.size > 1 else slip[0]
+            mu_des = _mu_t(idz, A, KL, isfirm, fm, fr)
+            mu_rep = mu_des if s_rep == idz else _mu_t(s_rep, A, KL, isfirm, fm, fr)
+            dp = mu_rep - mu_soil - muv
+            nwl = 2.0 * Na if has_power else 1.0
+            out[0, i] = z
+            out[1, i] = 1.0 if buried else 0.0
+            out[2, i] = 1.0 if pz_ex else 0.0
+            out[3, i] = mu_soil
+            out[4, i] = mu_rep
+            out[5, i] = dp
+            out[6, i] = dp * W * nwl
+            out[7, i] = 100.0 * (mu_des - mu_soil - muv)
+            mu_up = mu_soil + muv + g
+            mu_dn = mu_soil + muv - g
+            s_up = _operating_slip(mu_up, idz, A, KL, isfirm, fm, fr, mu_des, gtab)
+            out[8, i] = nan if isimp else s_up
+            if not has_power:
+                for k in range(9, out.shape[0]):
+                    out[k, i] = nan
+                lf[i] = 0
+                continue
+            if isimp:
+                out[9, i] = nan
+                out[10, i] = 0.0
+                out[11, i] = 0.0
+                out[12, i] = 0.0
+                out[13, i] = 0.0
+                lf[i] = _LF_NON_SOIL
+                continue
+            Pw = _pick(P, i)
+            et = _pick(eta, i)
+            vx = _pick(vmax, i)
+            vn = _pick(vmin, i)
+            weight = W * 2.0 * Na
+            vref = vn if vn > 0.5 * _KPH else 0.5 * _KPH
+            out[9, i] = 100.0 * (et * Pw / (weight * vref) - mu_soil - muv)
+            cos_t = 1.0 / math.sqrt(1.0 + g * g)
+            wn = weight * cos_t
+            v_wu = min(et * Pw / (wn * mu_up), vx) if mu_up > 0.0 else vx
+            v_up = v_wu * (1.0 - s_up)
+            if mu_dn > 0.0:
+                s_dn = _operating_slip(mu_dn, idz, A, KL, isfirm, fm, fr, mu_des, gtab)
+                v_dn = min(et * Pw / (wn * mu_dn), vx) * (1.0 - s_dn)
+            else:
+                v_dn = vx
+            no_traction = mu_up > mu_des
+            no_braking = (-mu_dn) > mu_des
+            sinks = buried or z >= _pick(clear, i)
+            too_slow = v_up < vn
+            code = _LF_MAX_SPEED if v_wu >= vx else _LF_POWER
+            if too_slow:
+                code = _LF_MIN_SPEED
+            if no_braking:
+                code = _LF_BRAKING
+            if no_traction:
+                code = _LF_TRACTION
+            if sinks:
+                code = _LF_SINKAGE
+            go = not (sinks or no_traction or no_braking or too_slow)
+            lf[i] = code
+            if go:
+                sm = v_up + v_dn
+                smg = 2.0 * v_up * v_dn / sm if sm > 0.0 else 0.0
+                out[10, i] = v_up
+                out[11, i] = v_dn
+                out[12, i] = smg * 3.6                 # m/s -> km/h
+                out[13, i] = 1.0
+            else:
+                out[10, i] = 0.0
+                out[11, i] = 0.0
+                out[12, i] = 0.0
+                out[13, i] = 0.0
+
 
 
 #: Cells per block of :func:`map_kernel`: the soil and wheel kernels' scratch rows for one block
