@@ -677,10 +677,6 @@ def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull
     out_b = np.empty((4, B), np.bool_)
     out = np.empty((14, B))
     lf = np.empty(B, np.uint8)
-    wf = np.empty(B)
-    rf = np.empty(B)
-    tf = np.empty(B)
-    df = np.empty(B)
     gf = np.empty(B)
     valid = np.empty(B, np.bool_)
     (rows, slot_of_code, start, count, smin, smax, gs, width, lug, bernstein, second_layer, frozen_below,
@@ -693,22 +689,17 @@ def map_kernel(cls, w, rho, temp, depth, grade, soil_args, gear, has_power, bull
         extents[k, 1] = -np.inf
     for s0 in range(0, n, B):
         m = min(B, n - s0)
+        wf, rf, tf, df = w[s0:s0 + m], rho[s0:s0 + m], temp[s0:s0 + m], depth[s0:s0 + m]
         for j in range(m):
-            wf[j] = w[s0 + j]
-            rf[j] = rho[s0 + j]
-            tf[j] = temp[s0 + j]
-            df[j] = depth[s0 + j]
             gf[j] = grade[s0 + j]
         for k, a in enumerate((wf, rf, tf, df)):
             lo, hi = extents[k, 0], extents[k, 1]
             for j in range(m):
                 v = a[j]
-                if v < lo:
-                    lo = v
-                if v > hi:
-                    hi = v
+                lo = min(lo, v) if v == v else lo
+                hi = max(hi, v) if v == v else hi
             extents[k, 0], extents[k, 1] = lo, hi
-        soil_kernel(cls[s0:s0 + m], wf[:m], rf[:m], tf[:m], df[:m], rows, slot_of_code, start, count, smin,
+        soil_kernel(cls[s0:s0 + m], wf, rf, tf, df, rows, slot_of_code, start, count, smin,
                     smax, gs, width, lug, bernstein, second_layer, frozen_below, beh_w, beh_r, beh_u, zref,
                     s_tol, True, out_f[:, :m], out_b[:, :m])
         for j in range(m):
