@@ -484,6 +484,11 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
     qb = np.zeros(_BLOCK)
     sb = np.zeros(_BLOCK)
     st = np.zeros(_BLOCK, np.int64)
+    okb = np.zeros(_BLOCK, np.bool_)
+    Ab = np.zeros(_BLOCK)
+    KLb = np.zeros(_BLOCK)
+    mdb = np.zeros(_BLOCK)
+    msb = np.zeros(_BLOCK)
     for s0 in range(0, n, _BLOCK):
         mb = min(_BLOCK, n - s0)
         for j in range(mb):
@@ -533,6 +538,7 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
             i = s0 + j
             z = zb[j]
             buried = bb[j]
+            okb[j] = False
             r_ = _pick(R, i)
             b_ = _pick(b, i)
             dl = _pick(delta, i)
@@ -585,6 +591,32 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
             out[5, i] = dp
             out[6, i] = dp * W * nwl
             out[7, i] = 100.0 * (mu_des - mu_soil - muv)
+            okb[j] = True
+            Ab[j] = A
+            KLb[j] = KL
+            mdb[j] = mu_des
+            msb[j] = mu_soil
+        # second pass: slips, speeds, GO and the limiting factor (a shorter loop body, so the CPU
+        # overlaps consecutive cells)
+        for j in range(mb):
+            if not okb[j]:
+                continue
+            i = s0 + j
+            z = zb[j]
+            buried = bb[j]
+            W = _pick(Ww, i)
+            Na = _pick(N, i)
+            idz = _pick(i_d, i)
+            muv = _pick(mu_v, i)
+            fm = _pick(fmu, i)
+            fr = _pick(fref, i)
+            g = abs(G[i])
+            isfirm = firm[i]
+            isimp = imp[i]
+            A = Ab[j]
+            KL = KLb[j]
+            mu_des = mdb[j]
+            mu_soil = msb[j]
             mu_up = mu_soil + muv + g
             mu_dn = mu_soil + muv - g
             s_up = _operating_slip(mu_up, idz, A, KL, isfirm, fm, fr, mu_des, gtab)
