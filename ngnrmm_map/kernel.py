@@ -548,7 +548,6 @@ def wheel_kernel(k1, n1, k2, n2, d, c, phi, K, pmax, firm, imp, valid, G, slip,
             muv = _pick(mu_v, i)
             fm = _pick(fmu, i)
             fr = _pick(fref, i)
-            g = abs(G[i])
             isfirm = firm[i]
             isimp = imp[i]
             k1i, n1i, di = k1[i], n1[i], d[i]
