@@ -35,7 +35,8 @@ from rasterio.windows import Window
 from . import __version__, codes
 from .config import load_run
 from .errors import InputError, OutputExistsError
-from .pipeline import FLOAT_NODATA, OutputSpec, _to_cog, build_inputs, target_grid
+from .grid import target_grid
+from .pipeline import FLOAT_NODATA, OutputSpec, _to_cog, build_inputs
 from .terrain import grade_layer
 
 #: Agreement codes of ``go_agreement.tif``.

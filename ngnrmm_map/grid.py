@@ -67,3 +67,21 @@ class Grid:
                 "Set grid.crs, grid.resolution and grid.bounds to a projected CRS (e.g. UTM)")
         if self.transform.b != 0 or self.transform.d != 0 or self.transform.e >= 0:
             raise GridError("the target grid must be north-up without rotation")
+
+
+def target_grid(run) -> Grid:
+    """The run's target grid (``grid: {like: <layer>}`` or explicit crs, resolution, bounds), checked."""
+    g = run.config.grid
+    if g.like is not None:
+        if g.like not in ("dem", "moisture", "density", "temperature", "layer_depth", "uscs"):
+            raise InputError(f"grid.like must name an input layer, got '{g.like}'", path=run.path, layer="grid")
+        p = run.input_path(g.like)
+        if p is None:
+            raise InputError(f"grid.like names '{g.like}', which is a constant, not a raster", path=run.path, layer="grid")
+        if not p.exists():
+            raise InputError("file not found", path=p, layer=g.like)
+        grid = Grid.from_raster(p, layer=g.like)
+    else:
+        grid = Grid.from_bounds(g.crs, g.resolution, g.bounds)
+    grid.check_projected()
+    return grid

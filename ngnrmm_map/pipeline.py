@@ -29,8 +29,9 @@ from rasterio.shutil import copy as rio_copy
 from . import __version__, codes
 from .config import ResolvedRun
 from .errors import InputError, OutputExistsError
-from .grid import Grid
+from .grid import Grid, target_grid
 from .kernel import MAP_FIELDS, run_map_kernel
+from .scheduler import client_for as _client, is_distributed
 from .model import Gear, evaluate_cells, soil_from_database
 from .soil.database import SoilDatabase
 from .terrain import constant_layer, grade_layer, raster_classes, raster_layer, vector_classes
@@ -300,23 +301,6 @@ def build_inputs(run: ResolvedRun, grid: Grid, chunks: int):
     return layers, paths
 
 
-def target_grid(run: ResolvedRun) -> Grid:
-    g = run.config.grid
-    if g.like is not None:
-        if g.like not in ("dem", "moisture", "density", "temperature", "layer_depth", "uscs"):
-            raise InputError(f"grid.like must name an input layer, got '{g.like}'", path=run.path, layer="grid")
-        p = run.input_path(g.like)
-        if p is None:
-            raise InputError(f"grid.like names '{g.like}', which is a constant, not a raster", path=run.path, layer="grid")
-        if not p.exists():
-            raise InputError("file not found", path=p, layer=g.like)
-        grid = Grid.from_raster(p, layer=g.like)
-    else:
-        grid = Grid.from_bounds(g.crs, g.resolution, g.bounds)
-    grid.check_projected()
-    return grid
-
-
 def output_specs(intermediates: bool, model: str = ST) -> list:
     """The outputs a run of ``model`` writes (main ones, and intermediates on request)."""
     return [o for o in OUTPUTS if (intermediates or not o.intermediate) and model in o.models]
@@ -442,28 +426,6 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
                 ds.close()
         shutil.rmtree(tmp_dir, ignore_errors=True)
     return manifest
-
-
-def is_distributed(scheduler) -> bool:
-    """True for ``local:N`` (a LocalCluster of N worker processes) or a scheduler address."""
-    return isinstance(scheduler, str) and (scheduler.startswith("local:") or "://" in scheduler
-                                           or (":" in scheduler and scheduler.split(":")[-1].isdigit()))
-
-
-def _client(scheduler):
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError as exc:  # pragma: no cover - distributed is a dependency
-        raise InputError(f"dask.distributed is not installed ({exc})", layer="scheduler") from None
-    if scheduler.startswith("local:"):
-        n = int(scheduler.split(":", 1)[1])
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
-        return Client(cluster), cluster
-    try:
-        return Client(scheduler, timeout="20s"), None
-    except OSError as exc:
-        raise InputError(f"cannot reach the dask scheduler ({exc})", path=scheduler, layer="scheduler") from None
 
 
 class _Stats:
