@@ -40,5 +40,16 @@ class DatabaseError(NgnrmmError):
     """The soil database file is malformed or does not cover a needed class."""
 
 
-class OutputExistsError(NgnrmmError):
+class OutputError(NgnrmmError):
+    """An output cannot be written (folder not writable, disk full, file-size limit, failed move).
+
+    Whatever was in the output folder before stays as it was.
+    """
+
+
+class OutputExistsError(OutputError):
     """An output exists and --overwrite was not given."""
+
+
+class OutputLockedError(OutputError):
+    """Another process holds the lock of the output folder."""

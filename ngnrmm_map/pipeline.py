@@ -8,13 +8,11 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import platform
 import shutil
 import sys
 import threading
 import time
-import uuid
 import warnings
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -28,13 +26,23 @@ from rasterio.shutil import copy as rio_copy
 
 from . import __version__, codes
 from .config import ResolvedRun
-from .errors import InputError, OutputExistsError
+from .errors import InputError, OutputError
 from .grid import Grid, target_grid
+from .io.folder import ResultFolder, checkpoint
+from .io.verify import verify_geotiff, verify_png, writing
 from .kernel import MAP_FIELDS, run_map_kernel
-from .scheduler import client_for as _client, is_distributed
 from .model import Gear, evaluate_cells, soil_from_database
+from .ranges import BY_LAYER
+from .scheduler import client_for as _client
+from .scheduler import is_distributed
 from .soil.database import SoilDatabase
-from .terrain import constant_layer, grade_layer, raster_classes, raster_layer, vector_classes
+from .terrain import (
+    constant_layer,
+    grade_layer,
+    raster_classes,
+    raster_layer,
+    vector_classes,
+)
 
 log = logging.getLogger(__name__)
 
@@ -109,9 +117,8 @@ def map_extensions(options):
     return options.model_copy(update={"extensions": keep}), skipped
 
 
-#: Physical ranges of the state layers: (layer, min, max, units); checked on every chunk.
-_RANGES = (("moisture", 0.0, 1000.0, "% (gravimetric, dry basis)"), ("density", 0.5, 2.8, "g/cm3"),
-           ("temperature", -80.0, 80.0, "degC"), ("layer_depth", 0.0, None, "m"))
+#: The state layers checked on every chunk against ``ranges.BY_LAYER`` (the table tools' ranges).
+_CHECKED_LAYERS = ("moisture", "density", "temperature", "layer_depth")
 
 
 def _extent(a):
@@ -120,18 +127,36 @@ def _extent(a):
         return float(np.nanmin(a)), float(np.nanmax(a))
 
 
-def _check_ranges(extents, paths):
-    """Raise InputError naming the file and layer if a chunk's (min, max) leaves a layer's range."""
-    for (layer, lo, hi, what), (amin, amax) in zip(_RANGES, extents):
-        if not np.isfinite(amin):
+def _check_ranges(extents, arrays, paths, block_info=None):
+    """Raise InputError if a chunk holds non-finite values that are not nodata, or leaves a range.
+
+    ``extents`` are the chunk's (min, max) per layer, NaN (nodata) ignored; an all-nodata
+    chunk has NaN extents. The message names the layer, the file, the range, the number of bad
+    cells in the chunk and the first of them (row, column of the grid).
+    """
+    for layer, (amin, amax), a in zip(_CHECKED_LAYERS, extents, arrays):
+        if np.isnan(amin) and np.isnan(amax):
             continue
-        if (lo is not None and amin < lo) or (hi is not None and amax > hi):
-            rng = f"[{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
-            raise InputError(f"values out of physical range: found {amin:.4g}..{amax:.4g} {what}, expected {rng}",
-                             path=paths[layer], layer=layer)
+        rng = BY_LAYER[layer]
+        if np.isinf(amin) or np.isinf(amax):
+            bad = np.isinf(a)
+            problem = "non-finite values (inf) that are not nodata (use the file's nodata value for missing data)"
+        elif not rng.contains(amin, amax):
+            with np.errstate(invalid="ignore"):
+                bad = ((a < rng.lo) if rng.lo is not None else False) | ((a > rng.hi) if rng.hi is not None else False)
+            problem = f"values out of physical range: found {amin:.4g}..{amax:.4g}, expected {rng.text()}"
+        else:
+            continue
+        bad = np.broadcast_to(bad, np.shape(a))
+        r, c = (int(v) for v in np.argwhere(bad)[0])
+        loc = ((block_info or {}).get(0) or {}).get("array-location")
+        r0, c0 = (loc[0][0], loc[1][0]) if loc else (0, 0)
+        raise InputError(f"{problem}: {int(bad.sum())} cells in a chunk, the first at row {r0 + r}, "
+                         f"column {c0 + c} ({np.asarray(a)[r, c]:.6g})", path=paths[layer], layer=layer)
 
 
-def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, vehicle=None, fused=True):
+def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, vehicle=None, fused=True,
+                 block_info=None):
     bull = [e for e in options.extensions if e["name"] == "bulldozing"]
     if fused and options.name != CI and len(bull) == len(options.extensions):
         # the map's own pass: soil lookup and wheel model block by block, float32 out, the
@@ -139,9 +164,9 @@ def _model_block(cls, w, rho, temp, depth, grade, *, db, gear, options, paths, v
         # to agree). Out-of-range input raises before the chunk is written.
         stack, extents = run_map_kernel(db, cls, w, rho, temp, depth, grade, gear, options,
                                         sum(e.get("parameters", {}).get("a", 0.0) for e in bull))
-        _check_ranges(extents, paths)
+        _check_ranges(extents, (w, rho, temp, depth), paths, block_info)
         return stack
-    _check_ranges([_extent(a) for a in (w, rho, temp, depth)], paths)
+    _check_ranges([_extent(a) for a in (w, rho, temp, depth)], (w, rho, temp, depth), paths, block_info)
     if options.name == CI:
         return _ci_block(cls, w, rho, temp, grade, db=db, gear=gear, options=options, vehicle=vehicle)
     soil = soil_from_database(db, cls, w, rho, temp, depth, gear.width, gear.lug_fraction, options)
@@ -306,17 +331,28 @@ def output_specs(intermediates: bool, model: str = ST) -> list:
     return [o for o in OUTPUTS if (intermediates or not o.intermediate) and model in o.models]
 
 
-def prepare_output_dir(out_dir: Path, overwrite: bool, intermediates: bool, quicklook: bool, model: str = ST):
-    names = [o.name for o in output_specs(intermediates, model)] + ["manifest.json"]
-    if quicklook:
-        names.append("quicklook.png")
-    if out_dir.exists() and not out_dir.is_dir():
-        raise OutputExistsError(f"output '{out_dir}' exists and is not a folder")
-    existing = [n for n in names if (out_dir / n).exists()]
-    if existing and not overwrite:
-        raise OutputExistsError(f"output folder '{out_dir}' already holds {', '.join(existing)}; "
-                                "pass --overwrite to replace them")
-    return names
+#: Every file name a run of any model writes (to recognise a run folder that has no manifest).
+RUN_FILES = tuple(o.name for o in OUTPUTS) + ("manifest.json", "quicklook.png")
+
+
+def output_names(specs, quicklook: bool) -> list:
+    """The files a run with ``specs`` writes, manifest last."""
+    return [s.name for s in specs] + (["quicklook.png"] if quicklook else []) + ["manifest.json"]
+
+
+def estimate_output_bytes(grid: Grid, specs) -> int:
+    """An upper bound of the disk space a run needs [bytes]: uncompressed COGs with overviews
+    (a third more), plus the largest staged file beside them while it is converted."""
+    sizes = [grid.width * grid.height * np.dtype(s.dtype).itemsize for s in specs]
+    return int(sum(sizes) * 4 / 3 + max(sizes, default=0)) + 2**20
+
+
+def check_free_space(folder: Path, need: int):
+    """Raise OutputError if the file system of ``folder`` has less than ``need`` bytes free."""
+    free = shutil.disk_usage(folder).free
+    if free < need:
+        raise OutputError(f"output folder '{folder}': the run needs up to {need / 2**20:.1f} MiB and the disk has "
+                          f"{free / 2**20:.1f} MiB free; free space or choose another output folder")
 
 
 #: GDAL block cache for a run [MB]: GDAL's default (5 % of RAM) lets dirty output blocks pile up
@@ -341,7 +377,8 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
     chunks = int(chunks or run.config.chunks)
     intermediates = run.config.outputs.intermediates if intermediates is None else intermediates
     out_dir = Path(out_dir) if out_dir is not None else run.resolve(run.config.outputs.dir)
-    prepare_output_dir(out_dir, overwrite, intermediates, run.config.outputs.quicklook, run.model.name)
+    specs = output_specs(intermediates, run.model.name)
+    names = output_names(specs, run.config.outputs.quicklook)
 
     db = SoilDatabase.from_csv(run.database_path)
     grid = target_grid(run)
@@ -352,80 +389,96 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
         from .cone_index_model import check_vehicle
         check_vehicle(run.vehicle)        # configuration errors before any chunk is computed
     model_opts, skipped_ext = map_extensions(run.model)
-    timings["setup_s"] = time.perf_counter() - t0
+    inputs = [Path(p) for p in paths.values() if not p.startswith("(constant")]
+    inputs += [run.path, run.vehicle_path, run.database_path, run.model_config_path]
 
-    stack = da.map_blocks(
-        _io_block if io_only else _model_block, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
-        layers["layer_depth"], grade, db=db, gear=gear, options=model_opts, paths=paths, vehicle=run.vehicle,
-        dtype=np.float32, new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
-    idx = {f: i for i, f in enumerate(BLOCK_FIELDS)}
-    specs = output_specs(intermediates, run.model.name)
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp_dir = out_dir / f".ngnrmm-tmp-{uuid.uuid4().hex[:8]}"
-    tmp_dir.mkdir()
-    try:
-        lock = threading.Lock()
-        datasets, targets, sources = [], [], []
-        bs = _blocksize(chunks)
-        for spec in specs:
-            prof = dict(driver="GTiff", width=grid.width, height=grid.height, count=1, dtype=spec.dtype,
-                        crs=grid.crs, transform=grid.transform, nodata=spec.nodata, tiled=True,
-                        blockxsize=bs, blockysize=bs, compress="deflate", BIGTIFF="IF_SAFER")
-            ds = rasterio.open(tmp_dir / ("stage-" + spec.name), "w", **prof)
-            ds.set_band_description(1, spec.description)
-            ds.update_tags(**_tags(spec, run))
-            ds.update_tags(1, units=spec.units)
-            datasets.append(ds)
-            targets.append(_WindowWriter(ds, lock, _cast_for(spec)))
-            sources.append(stack[idx[spec.field]])
-        # One store target takes each chunk's whole stack: it writes every output window and adds
-        # the chunk to the summary, so a chunk is released as soon as it is written (no
-        # reductions in the graph holding chunks back).
-        ci = run.model.name == CI
-        acc = _Stats(idx, ci)
-        field_targets = [(spec.field, t) for spec, t in zip(specs, targets)]
-        t1 = time.perf_counter()
-        if is_distributed(scheduler):
-            stats = _compute_distributed(stack, idx, field_targets, scheduler, progress, ci)
-        else:
-            sink = _StackSink(field_targets, idx, acc, lock, stack.shape)
-            stored = da.store(stack, sink, lock=False, compute=False)
-            bar = _progress_bar() if progress else nullcontext()
-            with bar, dask.config.set(scheduler=scheduler), np.errstate(all="ignore"):
-                dask.compute(stored)
-            stats = acc.result()
-        for ds in datasets:
-            ds.close()
-        timings["compute_write_s"] = time.perf_counter() - t1
-
-        t2 = time.perf_counter()
-        for spec in specs:
-            _to_cog(tmp_dir / ("stage-" + spec.name), tmp_dir / spec.name, spec, grid)
-            (tmp_dir / ("stage-" + spec.name)).unlink()
-        timings["cog_s"] = time.perf_counter() - t2
-
+    with ResultFolder(out_dir, known=RUN_FILES, overwrite=overwrite, inputs=inputs, what="run") as folder:
+        check_free_space(folder.stage, estimate_output_bytes(grid, specs))
+        timings["setup_s"] = time.perf_counter() - t0
+        stack = da.map_blocks(
+            _io_block if io_only else _model_block, layers["uscs"], layers["moisture"], layers["density"],
+            layers["temperature"], layers["layer_depth"], grade, db=db, gear=gear, options=model_opts, paths=paths,
+            vehicle=run.vehicle, dtype=np.float32, new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
+        stats = _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progress, timings)
         summary = _summary(stats)
         if skipped_ext:
             summary["skipped_extensions"] = skipped_ext
         if run.model.name == CI:
             summary.update(_ci_summary(run, stats))
+        tmp_dir = folder.stage
         if run.config.outputs.quicklook:
             t3 = time.perf_counter()
             from .quicklook import write_quicklook
-            write_quicklook(tmp_dir, tmp_dir / "quicklook.png", title=f"{run.config.name}: {run.vehicle.name} ({run.model.name})")
+            png = tmp_dir / "quicklook.png"
+            with writing(png):
+                write_quicklook(tmp_dir, png, title=f"{run.config.name}: {run.vehicle.name} ({run.model.name})",
+                                run_id=folder.run_id)
+            verify_png(png)
             timings["quicklook_s"] = time.perf_counter() - t3
         timings["total_s"] = time.perf_counter() - t0
         manifest = _manifest(run, grid, paths, chunks, specs, summary, timings, scheduler)
-        (tmp_dir / "manifest.json").write_text(json.dumps(manifest, indent=2, default=str))
-        for f in sorted(tmp_dir.iterdir()):
-            os.replace(f, out_dir / f.name)
+        manifest = {"run_id": folder.run_id, **manifest}
+        with writing(tmp_dir / "manifest.json"):
+            folder.commit(names, manifest)
+    return manifest
+
+
+def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progress, timings):
+    """Compute every chunk, write the outputs as COGs into the stage folder and read them back."""
+    tmp_dir = folder.stage
+    idx = {f: i for i, f in enumerate(BLOCK_FIELDS)}
+    lock = threading.Lock()
+    datasets, targets = [], []
+    bs = _blocksize(chunks)
+    try:
+        for spec in specs:
+            prof = dict(driver="GTiff", width=grid.width, height=grid.height, count=1, dtype=spec.dtype,
+                        crs=grid.crs, transform=grid.transform, nodata=spec.nodata, tiled=True,
+                        blockxsize=bs, blockysize=bs, compress="deflate", BIGTIFF="IF_SAFER")
+            stage = tmp_dir / ("stage-" + spec.name)
+            with writing(stage):
+                ds = rasterio.open(stage, "w", **prof)
+                datasets.append(ds)
+                ds.set_band_description(1, spec.description)
+                ds.update_tags(**_tags(spec, run), run_id=folder.run_id)
+                ds.update_tags(1, units=spec.units)
+            targets.append(_WindowWriter(ds, lock, _cast_for(spec)))
+        # One store target takes each chunk's whole stack: it writes every output window and adds
+        # the chunk to the summary, so a chunk is released as soon as it is written (no
+        # reductions in the graph holding chunks back).
+        ci = run.model.name == CI
+        field_targets = [(spec.field, t) for spec, t in zip(specs, targets)]
+        t1 = time.perf_counter()
+        with writing(tmp_dir / "stage-*.tif", "the staged GeoTIFFs"):
+            if is_distributed(scheduler):
+                stats = _compute_distributed(stack, idx, field_targets, scheduler, progress, ci)
+            else:
+                acc = _Stats(idx, ci)
+                sink = _StackSink(field_targets, idx, acc, lock, stack.shape)
+                stored = da.store(stack, sink, lock=False, compute=False)
+                bar = _progress_bar() if progress else nullcontext()
+                with bar, dask.config.set(scheduler=scheduler), np.errstate(all="ignore"):
+                    dask.compute(stored)
+                stats = acc.result()
+            for ds in datasets:
+                ds.close()
+        checkpoint("computed")
+        timings["compute_write_s"] = time.perf_counter() - t1
     finally:
-        for ds in locals().get("datasets", []):
+        for ds in datasets:
             if not ds.closed:
                 ds.close()
-        shutil.rmtree(tmp_dir, ignore_errors=True)
-    return manifest
+
+    t2 = time.perf_counter()
+    for spec in specs:
+        stage, dst = tmp_dir / ("stage-" + spec.name), tmp_dir / spec.name
+        with writing(dst):
+            _to_cog(stage, dst, spec, grid)
+            stage.unlink()
+        verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=folder.run_id)
+        checkpoint("cog:" + spec.name)
+    timings["cog_s"] = time.perf_counter() - t2
+    return stats
 
 
 class _Stats:
@@ -544,9 +597,10 @@ def _f(x):
 
 
 def _manifest(run, grid, paths, chunks, specs, summary, timings, scheduler):
+    import importlib.metadata as md
+
     import pyproj
     import xarray  # noqa: F401 - version only
-    import importlib.metadata as md
 
     def ver(pkg):
         try:

@@ -19,7 +19,7 @@ def _read_small(path: Path, max_side=800):
         return a, src.bounds
 
 
-def write_quicklook(folder: Path, png: Path, title: str = ""):
+def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None = None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -52,5 +52,5 @@ def write_quicklook(folder: Path, png: Path, title: str = ""):
         ax.tick_params(labelsize=7)
     axes[0].set_ylabel("northing [m]")
     fig.suptitle(title)
-    fig.savefig(png, dpi=90)
+    fig.savefig(png, dpi=90, metadata={"run_id": run_id} if run_id else None)
     plt.close(fig)
