@@ -22,10 +22,7 @@ read and written strip by strip; no raster is held whole in memory.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import time
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +31,10 @@ from rasterio.windows import Window
 
 from . import __version__, codes
 from .config import load_run
-from .errors import InputError, OutputExistsError
+from .errors import InputError, OutputError
 from .grid import target_grid
+from .io.folder import ResultFolder, read_manifest
+from .io.verify import verify_geotiff, verify_geotiff_readable, verify_png, writing
 from .pipeline import FLOAT_NODATA, OutputSpec, _to_cog, build_inputs
 from .terrain import grade_layer
 
@@ -54,7 +53,7 @@ OUTPUTS = (
     OutputSpec("smg_difference_kph.tif", "smg_difference_kph", "float32", FLOAT_NODATA,
                "speed made good of run A minus run B", "km/h", "AVERAGE"),
 )
-FILES = tuple(o.name for o in OUTPUTS) + ("summary.csv", "compare.json", "quicklook.png")
+FILES = tuple(o.name for o in OUTPUTS) + ("summary.csv", "compare.json", "quicklook.png", "manifest.json")
 
 
 def band_label(i: int, bands=MOISTURE_BANDS) -> str:
@@ -76,16 +75,36 @@ def agreement_codes(go_a, go_b):
 
 
 def _read_run(folder: Path, which: str) -> dict:
+    """A run folder's manifest and grid, checked: one complete run (every map carries its run_id)."""
     folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"run {which} is not a folder", path=folder, layer=which)
     mpath = folder / "manifest.json"
     if not mpath.exists():
         raise InputError(f"not a run output folder (no manifest.json) for run {which}", path=folder, layer=which)
-    manifest = json.loads(mpath.read_text())
+    manifest = read_manifest(folder)
+    if manifest is None or not isinstance(manifest.get("run"), dict):
+        raise InputError(f"run {which}'s manifest.json is not a run manifest (unreadable or incomplete)",
+                         path=mpath, layer=which)
+    run_id = manifest.get("run_id")
+    grid = None
     for name in ("go_nogo.tif", "speed_made_good_kph.tif"):
-        if not (folder / name).exists():
-            raise InputError(f"run {which} has no {name}", path=folder / name, layer=which)
-    with rasterio.open(folder / "go_nogo.tif") as ds:
-        grid = (ds.crs, ds.transform, ds.width, ds.height)
+        p = folder / name
+        if not p.exists():
+            raise InputError(f"run {which} has no {name}", path=p, layer=which)
+        try:
+            verify_geotiff_readable(p)
+            with rasterio.open(p) as ds:
+                tag = ds.tags().get("run_id")
+                g = (ds.crs, ds.transform, ds.width, ds.height)
+        except OutputError as exc:
+            raise InputError(f"run {which}: {exc}", path=p, layer=which) from None
+        if run_id is not None and tag != run_id:
+            raise InputError(f"run {which} is not one run: {name} has run_id {tag}, manifest.json {run_id}",
+                             path=p, layer=which)
+        if grid is not None and (g[2:] != grid[2:] or not g[1].almost_equals(grid[1])):
+            raise InputError(f"run {which}: {name} is on another grid than go_nogo.tif", path=p, layer=which)
+        grid = g
     return {"folder": folder, "manifest": manifest, "grid": grid}
 
 
@@ -133,15 +152,12 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
     a, b = _read_run(run_a, "A"), _read_run(run_b, "B")
     _check_same_grid(a, b)
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise OutputExistsError(f"output '{out_dir}' exists and is not a folder")
-    existing = [n for n in FILES if (out_dir / n).exists()]
-    if existing and not overwrite:
-        raise OutputExistsError(f"output folder '{out_dir}' already holds {', '.join(existing)}; "
-                                "pass --overwrite to replace them")
 
     # Class and moisture per cell from run A's inputs, on the runs' grid.
-    cfg = Path(a["manifest"]["run"]["config_file"])
+    cfg = a["manifest"]["run"].get("config_file")
+    if not cfg:
+        raise InputError("run A's manifest.json names no configuration file", path=a["folder"], layer="A")
+    cfg = Path(cfg)
     if not cfg.exists():
         raise InputError("run A's configuration file is needed for the summary by class and moisture "
                          "and was not found", path=cfg, layer="A")
@@ -163,10 +179,11 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
     slope_sums = np.zeros((n_slope, 3))
     both_go = np.zeros(2)                        # sum of A - B and count over cells GO in both
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = out_dir / f".ngnrmm-tmp-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
-    try:
+    folder = ResultFolder(out_dir, known=FILES, overwrite=overwrite, what="comparison",
+                          inputs=[a["folder"], b["folder"], *(a["folder"] / n for n in FILES),
+                                  *(b["folder"] / n for n in FILES), cfg])
+    with folder:
+        tmp = folder.stage
         prof = dict(driver="GTiff", width=width, height=height, count=1, crs=grid.crs, transform=grid.transform,
                     tiled=True, blockxsize=256, blockysize=256, compress="deflate", BIGTIFF="IF_SAFER")
         with rasterio.open(a["folder"] / "go_nogo.tif") as ga, rasterio.open(b["folder"] / "go_nogo.tif") as gb, \
@@ -202,26 +219,31 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
                     np.add.at(slope_sums, (si, q), v)
             for ds, spec in ((da_, OUTPUTS[0]), (dd, OUTPUTS[1])):
                 ds.set_band_description(1, spec.description)
-                ds.update_tags(**_tags(spec, a, b))
+                ds.update_tags(**_tags(spec, a, b), run_id=folder.run_id)
                 ds.update_tags(1, units=spec.units)
         for stage, spec in (("stage-agree.tif", OUTPUTS[0]), ("stage-diff.tif", OUTPUTS[1])):
-            _to_cog(tmp / stage, tmp / spec.name, spec, grid)
-            (tmp / stage).unlink()
+            with writing(tmp / spec.name):
+                _to_cog(tmp / stage, tmp / spec.name, spec, grid)
+                (tmp / stage).unlink()
+            verify_geotiff(tmp / spec.name, width=width, height=height, dtype=spec.dtype, run_id=folder.run_id)
 
         table = summary_table(counts, sums)
-        table.to_csv(tmp / "summary.csv", index=False)
+        with writing(tmp / "summary.csv"):
+            table.to_csv(tmp / "summary.csv", index=False)
         result = _result(a, b, table, run, out_dir)
         result["mean_smg_kph"]["a_minus_b_where_both_go"] = round(both_go[0] / both_go[1], 4) if both_go[1] else None
         result["by_slope_band"] = _slope_rows(slope_counts, slope_sums)
         if quicklook:
-            write_compare_quicklook(tmp, tmp / "quicklook.png", table, _label(a), _label(b))
+            with writing(tmp / "quicklook.png"):
+                write_compare_quicklook(tmp, tmp / "quicklook.png", table, _label(a), _label(b), folder.run_id)
+            verify_png(tmp / "quicklook.png")
+        result["run_id"] = folder.run_id
         result["outputs"] = [n for n in FILES if (tmp / n).exists() or n == "compare.json"]
         result["timings_s"] = {"total_s": round(time.perf_counter() - t0, 3)}
-        (tmp / "compare.json").write_text(json.dumps(result, indent=2, default=str))
-        for f in sorted(tmp.iterdir()):
-            os.replace(f, out_dir / f.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        with writing(tmp / "compare.json"):
+            (tmp / "compare.json").write_text(json.dumps(result, indent=2, default=str))
+            folder.commit(result["outputs"] + ["manifest.json"],
+                          {"kind": "compare", "run_a": str(a["folder"]), "run_b": str(b["folder"])})
     return result
 
 
@@ -309,7 +331,7 @@ def _go_fraction(total, which):
     return round(total["frac_both_go"] + total[own], 5)
 
 
-def write_compare_quicklook(folder: Path, png: Path, table, label_a: str, label_b: str):
+def write_compare_quicklook(folder: Path, png: Path, table, label_a: str, label_b: str, run_id=None):
     """Agreement map, SMG difference map and agreement by class (bar chart)."""
     import matplotlib
     matplotlib.use("Agg")
@@ -354,5 +376,5 @@ def write_compare_quicklook(folder: Path, png: Path, table, label_a: str, label_
     axes[2].set_title("agreement by soil class")
     axes[2].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.suptitle(f"A: {label_a}    B: {label_b}")
-    fig.savefig(png, dpi=90)
+    fig.savefig(png, dpi=90, metadata={"run_id": run_id} if run_id else None)
     plt.close(fig)

@@ -103,15 +103,17 @@ def test_grids_must_match_and_outputs_are_not_overwritten(two_runs):
     folder, _cfg, st, ci = two_runs
     moved = folder / "moved"
     shutil.copytree(ci, moved)
-    with rasterio.open(moved / "go_nogo.tif") as ds:
-        a, prof = ds.read(1), ds.profile
-    prof.update(driver="GTiff", transform=prof["transform"] @ Affine.translation(3, 0))
-    with rasterio.open(moved / "go_nogo.tif", "w", **prof) as ds:
-        ds.write(a, 1)
+    for name in ("go_nogo.tif", "speed_made_good_kph.tif"):   # the same run, shifted: only the grid differs
+        with rasterio.open(moved / name) as ds:
+            a, prof, tags = ds.read(1), ds.profile, ds.tags()
+        prof.update(driver="GTiff", transform=prof["transform"] @ Affine.translation(3, 0))
+        with rasterio.open(moved / name, "w", **prof) as ds:
+            ds.write(a, 1)
+            ds.update_tags(**tags)
     r = _run("compare", st, moved, "--out", folder / "x")
     assert r.exit_code == 2 and "different grids" in r.output
     r = _run("compare", st, folder / "nowhere", "--out", folder / "x")
-    assert r.exit_code == 2 and "manifest.json" in r.output
+    assert r.exit_code == 2 and "not a folder" in r.output
     out = folder / "twice"
     assert _run("compare", st, ci, "--out", out, "--no-quicklook").exit_code == 0
     r = _run("compare", st, ci, "--out", out)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Optional
 
 import rasterio
 from rasterio._err import CPLE_BaseError
@@ -43,6 +42,16 @@ def _reason(exc) -> str:
     if "no space" in low or "file too large" in low or "seek error" in low or "write failed" in low:
         text += ": the disk may be full or a file-size limit reached"
     return text
+
+
+def verify_geotiff_readable(path):
+    """Read back a GeoTIFF's header and sample tiles of every level (no expectations on content)."""
+    try:
+        with rasterio.open(path) as ds:
+            width, height, dtype = ds.width, ds.height, ds.dtypes[0]
+    except WRITE_ERRORS as exc:
+        raise OutputError(f"'{Path(path).name}' cannot be read as a GeoTIFF ({_reason(exc)})") from None
+    verify_geotiff(path, width=width, height=height, dtype=dtype)
 
 
 def verify_geotiff(path, *, width: int, height: int, dtype: str, run_id: str | None = None):
