@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-import uuid
 from pathlib import Path
 
 import pandas as pd
@@ -12,11 +9,17 @@ import yaml
 
 from ..atomic import check_output, jsonable, write_json_atomic
 from ..config import ModelOptions, load_model_options
-from ..errors import InputError, OutputExistsError
+from ..errors import InputError
+from ..io.folder import ResultFolder
+from ..io.verify import writing
 from ..soil.database import SoilDatabase
 from ..table import default_config_path
 from .core import extension_specs, validate_frame
 from .report import write_report
+
+#: Files a report folder holds (to recognise one written before manifests).
+REPORT_FILES = ("report.md", "extended_model.yaml", "measured_vs_predicted.png", "residuals_vs_covariates.png",
+                "manifest.json", *(f"step{i}" for i in range(2, 6)))
 
 
 def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, database=None, vehicles_dir=None,
@@ -31,10 +34,48 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
     if not src.exists():
         raise InputError("file not found", path=src, layer="measurements")
     json_out, report_dir = Path(json_out), Path(report_dir)
-    if not overwrite:
+    json_in_report = json_out.resolve().parent == report_dir.resolve()
+    if not json_in_report:
         check_output(json_out, overwrite)
-        if (report_dir / "report.md").exists():
-            raise OutputExistsError(f"report folder '{report_dir}' already holds a report; pass --overwrite")
+    if json_out.resolve() == src.resolve():
+        raise InputError("the result JSON would replace the measurements (--json names the input)",
+                         path=src, layer="measurements")
+    folder = ResultFolder(report_dir, known=REPORT_FILES, overwrite=overwrite, inputs=[src, model_config],
+                          what="report")
+    with folder:
+        result, plot, step_results, plots, all_ext, base_options = _analyse(
+            src, database, vehicles_dir, model_config, steps, n_folds=n_folds, seed=seed, n_perm=n_perm,
+            n_boot=n_boot)
+        tmp = folder.stage
+        model_cfg = report_dir / "extended_model.yaml"
+        result["model_config"] = str(model_cfg)
+        extended = base_options.model_dump(mode="json")
+        extended["extensions"] = list(extended.get("extensions", [])) + jsonable(all_ext)
+        header = (f"# Extended model fitted by `ngnrmm-map validate` on {src.name}\n"
+                  f"# finding: {result['finding']['cause']} ({result['finding']['covariate']})\n"
+                  f"# use: ngnrmm-map run CONFIG --model-config {model_cfg}\n")
+        with writing(tmp / "extended_model.yaml"):
+            (tmp / "extended_model.yaml").write_text(header + yaml.safe_dump({"model": extended}, sort_keys=False))
+            write_report(tmp, result, plot, title=src.name)
+            for i, (r, pl) in enumerate(zip(step_results[1:], plots[1:]), start=2):
+                sub = tmp / f"step{i}"
+                sub.mkdir()
+                write_report(sub, {**r, "model_config": str(model_cfg)}, pl, title=f"{src.name}, step {i}")
+        result["run_id"] = folder.run_id
+        clean = jsonable(result)
+        if json_in_report:
+            write_json_atomic(tmp / json_out.name, clean)
+        outputs = sorted(f.name for f in tmp.iterdir())
+        with writing(tmp / "manifest.json"):
+            folder.commit(outputs + ["manifest.json"], {"kind": "validate", "measurements": str(src)})
+    if not json_in_report:
+        with writing(json_out):
+            write_json_atomic(json_out, clean)
+    return clean
+
+
+def _analyse(src, database, vehicles_dir, model_config, steps, **kw):
+    """The validate steps on the measurements of ``src`` (no files written)."""
     try:
         df = pd.read_csv(src)
     except Exception as exc:  # noqa: BLE001
@@ -50,8 +91,7 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
     base_options = options
     step_results, plots = [], []
     for _ in range(max(1, steps)):
-        r, pl = validate_frame(df, db=db, vehicles_dir=vdir, options=options, n_folds=n_folds, seed=seed,
-                               n_perm=n_perm, n_boot=n_boot, source=str(src))
+        r, pl = validate_frame(df, db=db, vehicles_dir=vdir, options=options, source=str(src), **kw)
         step_results.append(r)
         plots.append(pl)
         if r["finding"]["cause"] in ("none", "unexplained"):
@@ -63,30 +103,4 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
                             "quantities": {q: {k: v for k, v in m.items() if k != "top_covariates"}
                                            for q, m in r["quantities"].items()}} for r in step_results]
     all_ext = [e for r in step_results for e in extension_specs(r)]
-    report_dir.mkdir(parents=True, exist_ok=True)
-    tmp = report_dir / f".validate-tmp-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
-    try:
-        model_cfg = report_dir / "extended_model.yaml"
-        result["model_config"] = str(model_cfg)
-        extended = base_options.model_dump(mode="json")
-        extended["extensions"] = list(extended.get("extensions", [])) + jsonable(all_ext)
-        header = (f"# Extended model fitted by `ngnrmm-map validate` on {src.name}\n"
-                  f"# finding: {result['finding']['cause']} ({result['finding']['covariate']})\n"
-                  f"# use: ngnrmm-map run CONFIG --model-config {model_cfg}\n")
-        (tmp / "extended_model.yaml").write_text(header + yaml.safe_dump({"model": extended}, sort_keys=False))
-        write_report(tmp, result, plot, title=src.name)
-        for i, (r, pl) in enumerate(zip(step_results[1:], plots[1:]), start=2):
-            sub = tmp / f"step{i}"
-            sub.mkdir()
-            write_report(sub, {**r, "model_config": str(model_cfg)}, pl, title=f"{src.name}, step {i}")
-        clean = jsonable(result)
-        for f in sorted(tmp.iterdir()):
-            dst = report_dir / f.name
-            if f.is_dir() and dst.exists():
-                shutil.rmtree(dst)
-            os.replace(f, dst)
-        write_json_atomic(json_out, clean)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return clean
+    return result, plot, step_results, plots, all_ext, base_options
