@@ -14,7 +14,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import OutputExistsError
+from .errors import OutputError, OutputExistsError
+
+
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: The process's umask, read once at import (os.umask can only be read by setting it).
+UMASK = _read_umask()
+#: Mode of the files written here: what open() would give a new file under that umask.
+FILE_MODE = 0o666 & ~UMASK
 
 
 def jsonable(o):
@@ -35,24 +47,46 @@ def jsonable(o):
     return o
 
 
-def check_output(path, overwrite: bool) -> Path:
-    """The output path, or OutputExistsError when it exists and ``overwrite`` is false."""
+def check_output(path, overwrite: bool, inputs=()) -> Path:
+    """The output path, or an error: OutputExistsError when it exists and ``overwrite`` is false;
+    OutputError when it names one of the ``inputs`` (the output would replace what is read)."""
     p = Path(path)
+    for q in inputs:
+        if q is not None and _same_file(p, Path(q)):
+            raise OutputError(f"output '{p}' is the input '{q}'; write the output to another file")
     if p.exists() and not overwrite:
         raise OutputExistsError(f"output '{p}' exists; pass --overwrite to replace it")
     return p
 
 
-def write_text_atomic(path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+def _same_file(a: Path, b: Path) -> bool:
     try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+        return a.resolve() == b.resolve()
+    except OSError:
+        return False
+
+
+def write_text_atomic(path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder, then rename.
+
+    The file gets the mode a new file gets under the umask (as ``open`` would give it);
+    OutputError names the file when the folder cannot be made or written.
+    """
+    path = Path(path)
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(text)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"cannot write output '{path}' ({exc.strerror or exc})") from None
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
     return path
 

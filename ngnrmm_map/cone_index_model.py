@@ -261,38 +261,33 @@ def predict_frame_ci(df, vehicles_dir, options: ModelOptions = ModelOptions(), s
     :data:`ngnrmm_map.table.PREDICTED_COLUMNS` (``sinkage_m`` NaN) and :data:`TABLE_COLUMNS`.
     """
     from .errors import InputError
-    from .table import PREDICTED_COLUMNS, _class_codes, _num, _rows, _vehicle
+    from .table import PREDICTED_COLUMNS, _class_codes, _num, _require, _vehicle, check_table
 
+    raw, df = df, check_table(df, source)
     n = len(df)
     for col in ("uscs", "moisture_pct", "vehicle"):
         if col not in df.columns:
             raise InputError(f"column '{col}' is needed by the cone-index model (it rates soil by USCS class and "
                              "moisture and the vehicle by its mobility index)", path=source, layer=col)
-    names = df["vehicle"].astype(str).str.strip()
-    missing = (df["vehicle"].isna() | (names == "")).to_numpy()
-    if missing.any():
-        raise InputError(f"rows {_rows(missing)} have no 'vehicle' (the cone-index model needs one per row)",
-                         path=source, layer="vehicle")
+    _require(df, np.ones(n, bool), ("vehicle", "uscs", "moisture_pct"), source,
+             "by the cone-index model (it rates every row's soil and vehicle)")
+    names = df["vehicle"].astype(str).str.strip().to_numpy()
     cls = _class_codes(df["uscs"], source)
     w, temp = _num(df, "moisture_pct"), _num(df, "temperature_C", 20.0)
-    bad = np.isfinite(w) & ((w < 0) | (w > 1000))
-    if bad.any():
-        raise InputError(f"column 'moisture_pct' out of physical range [0, 1000] at rows {_rows(bad)}",
-                         path=source, layer="moisture_pct")
     grade, slip = _num(df, "slope_pct", 0.0) / 100.0, _num(df, "slip", np.nan)
     cols = [c for c in PREDICTED_COLUMNS if c != "limiting_factor"] + list(TABLE_COLUMNS)
     results = {c: np.full(n, np.nan) for c in cols}
     lf = np.full(n, "", dtype=object)
     for name in sorted(set(names)):
-        rows = (names == name).to_numpy()
-        vehicle = _vehicle(name, vehicles_dir, source)
+        rows = names == name
+        vehicle = _vehicle(name, vehicles_dir, source, rows)
         gear = Gear.from_vehicle(vehicle)
         s = np.where(np.isfinite(slip[rows]), slip[rows], gear.design_slip)
         out = evaluate_cells_ci(cls[rows], w[rows], temp[rows], gear, vehicle, grade[rows], options, slip=s)
         for c in cols:
             results[c][rows] = out[c]
         lf[rows] = [codes.LIMITING_FACTORS.get(int(k), "") for k in out["limiting_factor"]]
-    res = df.copy()
+    res = raw.copy()
     for c in PREDICTED_COLUMNS:
         res[c] = lf if c == "limiting_factor" else results[c]
     for c in TABLE_COLUMNS:

@@ -1,8 +1,13 @@
 """Physical ranges of model inputs: one table for ``run``, ``predict`` and ``validate``.
 
 Each range names the quantity as a table column, the map layer it is read from (if any), its
-bounds and units. Values outside are an error naming the file, the layer or column, the count
-and the first offending cell or row; values that are not finite (and not nodata) are too.
+bounds and units, and why the bounds are where they are. Values outside are an error naming the
+file, the layer or column, the count and the first offending cell or row; values that are not
+finite (and not nodata or an empty cell) are too.
+
+The bounds are wide: they separate values a soil, a wheel or a test can have from unit slips,
+typing errors and numbers that break the model, not typical values from unusual ones. Every row
+of ``configs/st_database.csv``, the examples and the tests lies inside them.
 """
 
 from __future__ import annotations
@@ -11,37 +16,117 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class Range:
-    """Closed physical range [lo, hi] of one input quantity (``None``: unbounded on that side)."""
+    """Physical range of one input quantity, closed [lo, hi] unless an end is marked open
+    (``None``: unbounded on that side). ``integer``: whole numbers only."""
 
     column: str                 # name in tables (predict / validate)
     lo: Optional[float]
     hi: Optional[float]
     units: str
     layer: Optional[str] = None  # name of the map layer (run), if the quantity is mapped
+    reason: str = ""             # why the bounds are there
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
 
     def text(self) -> str:
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
-        return f"[{lo}, {hi}] {self.units}"
+        left = "(" if self.lo_open or self.lo is None else "["
+        right = ")" if self.hi_open or self.hi is None else "]"
+        s = f"{left}{lo}, {hi}{right} {self.units}".rstrip()
+        return f"whole numbers in {s}" if self.integer else s
 
     def contains(self, lo: float, hi: float) -> bool:
         """True if the finite extent [lo, hi] lies inside the range."""
-        return (self.lo is None or lo >= self.lo) and (self.hi is None or hi <= self.hi)
+        above = self.lo is None or (lo > self.lo if self.lo_open else lo >= self.lo)
+        below = self.hi is None or (hi < self.hi if self.hi_open else hi <= self.hi)
+        return above and below
+
+    def outside(self, values) -> np.ndarray:
+        """Mask of the finite ``values`` that the range excludes (NaN and inf are not flagged)."""
+        v = np.asarray(values, dtype=float)
+        fin = np.isfinite(v)
+        with np.errstate(invalid="ignore"):
+            bad = np.zeros(v.shape, bool)
+            if self.lo is not None:
+                bad |= (v <= self.lo) if self.lo_open else (v < self.lo)
+            if self.hi is not None:
+                bad |= (v >= self.hi) if self.hi_open else (v > self.hi)
+            if self.integer:
+                bad |= v != np.round(v)
+        return fin & bad
 
 
 #: Soil state, mapped as layers and given as table columns.
 STATE_RANGES = (
-    Range("moisture_pct", 0.0, 1000.0, "% (gravimetric, dry basis)", "moisture"),
-    Range("dry_density_g_cm3", 0.5, 2.8, "g/cm3", "density"),
-    Range("temperature_C", -80.0, 80.0, "degC", "temperature"),
-    Range("layer_depth_m", 0.0, None, "m", "layer_depth"),
+    Range("moisture_pct", 0.0, 1000.0, "% (gravimetric, dry basis)", "moisture",
+          "water content by dry weight: peats hold up to about 10 times their dry weight"),
+    Range("dry_density_g_cm3", 0.5, 2.8, "g/cm3", "density",
+          "from loose organic soils to compacted gravel, below the solids' density (Gs about 2.65-2.8)"),
+    Range("temperature_C", -80.0, 80.0, "degC", "temperature",
+          "soil temperatures on Earth (about -70 to +70 degC at the surface)"),
+    Range("layer_depth_m", 0.0, None, "m", "layer_depth",
+          "a depth below the surface (0: the second layer starts at the surface)"),
+)
+
+#: Running gear, operating point and explicit soil parameters, given as table columns only.
+TABLE_RANGES = (
+    Range("slope_pct", -500.0, 500.0, "%", reason="100 tan(grade): +-500 % is +-79 deg, steeper than any "
+          "slope a vehicle can stand on"),
+    Range("slip", -1.0, 1.0, "", reason="driving slip 1 - v/(omega r) is at most 1 (spinning in place); braking "
+          "slip omega r/v - 1 is at least -1 (locked wheel)"),
+    Range("design_slip", 0.0, 1.0, "", lo_open=True, reason="a driving slip: traction is rated at a slip > 0"),
+    Range("wheel_radius_m", 1e-3, 5.0, "m", reason="from laboratory wheels of a few cm to the largest mining-truck "
+          "tires (about 2 m); 5 m catches a diameter or a value in mm"),
+    Range("wheel_width_m", 1e-3, 5.0, "m", reason="as the radius"),
+    Range("load_N", 0.0, 1e7, "N", lo_open=True, reason="load per wheel: a wheel must carry load; 1e7 N "
+          "(1000 t) is ten times the heaviest wheel loads"),
+    Range("tire_deflection_m", 0.0, None, "m", reason="0 for a rigid wheel; it must also be less than the "
+          "wheel radius (checked per row)"),
+    Range("n_axles", 1.0, None, "", integer=True, reason="a count of axles"),
+    Range("lug_fraction", 0.0, 1.0, "", reason="the share of the contact that is lugs (soil-soil shear)"),
+    Range("grouser_height_m", 0.0, 1.0, "m", reason="grousers and lugs are centimetres high; 1 m catches a "
+          "height in mm"),
+    Range("pass_number", 1.0, None, "", reason="the first pass is pass 1"),
+    Range("soil_n", 0.0, 5.0, "", lo_open=True, reason="the sinkage exponent: p = k z^n rises with z only for "
+          "n > 0; fitted values reach 4.2-4.6 (CDT 2018 wet fine-grained pit, the database's ML row at "
+          "S 0.9), so 5 admits them and catches exponents entered as percentages or moduli"),
+    Range("soil_kc_kN_m_n1", None, None, "kN/m^(n+1)", reason="Bekker's cohesive modulus may be negative in "
+          "a plate fit (k falling with plate width: kc -357 kN/m^(n+1), kphi 17453 in the CMU sand); "
+          "the row's modulus kc/b + kphi must be > 0 at its wheel width b (checked per row)"),
+    Range("soil_kphi_kN_m_n2", 0.0, None, "kN/m^(n+2)", reason="the modulus of a wide plate (kc/b + kphi as "
+          "b grows): a negative kphi gives a negative modulus for wide enough wheels"),
+    Range("soil_c_kPa", 0.0, 1000.0, "kPa", reason="cohesion: hard clays reach a few hundred kPa; 1 MPa "
+          "(weak rock) catches a value in Pa"),
+    Range("soil_phi_deg", 0.0, 60.0, "deg", hi_open=True, reason="friction angle: the densest gravels reach "
+          "about 50-55 deg under the low normal stresses of a wheel (database 6-38 deg, CDT shear rings "
+          "26-38 deg); the bound is the soil database's own [0, 60)"),
+    Range("soil_K_m", 0.0, 1.0, "m", lo_open=True, reason="Janosi-Hanamoto shear deformation modulus: "
+          "about 0.005-0.05 m for soils and snow; it divides the slip displacement, so it must be > 0; 1 m "
+          "catches a value in mm"),
+    Range("soil_pmax_kPa", 0.0, None, "kPa", lo_open=True, reason="the largest pressure of the p-z law's "
+          "measurement"),
 )
 
 BY_LAYER = {r.layer: r for r in STATE_RANGES if r.layer}
-BY_COLUMN = {r.column: r for r in STATE_RANGES}
+BY_COLUMN = {r.column: r for r in STATE_RANGES + TABLE_RANGES}
+
+
+def bekker_modulus_bad(kc_kN_m_n1, kphi_kN_m_n2, width_m) -> np.ndarray:
+    """Mask of rows whose Bekker modulus kc/b + kphi at the wheel width b is not > 0.
+
+    A negative kc (from a plate fit whose k rises with plate size) is usable while the modulus
+    at the row's own width stays positive; at or below zero the soil would carry no load.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.asarray(kc_kN_m_n1, float) / np.asarray(width_m, float) + np.asarray(kphi_kN_m_n2, float)
+    return ~(k > 0)
 
 
 def is_finite_number(x) -> bool:

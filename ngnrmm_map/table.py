@@ -8,10 +8,17 @@ per row either by ``vehicle`` (a YAML name in the vehicles folder) or by ``wheel
 wheel_width_m, load_N`` (per wheel), ``tire_deflection_m`` (default 0), ``n_axles`` (default 1),
 ``lug_fraction`` (default 1 where ``grouser_height_m`` > 0, else 0), ``design_slip``
 (default 0.2). Operating point: ``slip`` (default: design slip), ``slope_pct`` (default 0).
+
+An empty cell takes the column's default. Anything else that cannot be used is an InputError
+naming the file, the column, the count, the rows and the first bad value: text in a numeric
+input column, a number that is not finite or lies outside its physical range
+(:mod:`ngnrmm_map.ranges`, shared with ``run``), an empty cell where no default applies, a
+Bekker modulus kc/b + kphi not > 0 at the row's wheel width, a repeated column name.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +30,7 @@ from .atomic import check_output, write_csv_atomic
 from .config import ModelOptions, load_model_options, load_vehicle
 from .errors import ConfigError, InputError, UnknownSoilClassError
 from .model import Gear, evaluate_cells, soil_from_database, soil_from_parameters
+from .ranges import BY_COLUMN, Range, bekker_modulus_bad
 from .soil.database import SoilDatabase
 
 SOIL_PARAM_COLUMNS = ("soil_n", "soil_kc_kN_m_n1", "soil_kphi_kN_m_n2", "soil_c_kPa", "soil_phi_deg", "soil_K_m")
@@ -44,10 +52,113 @@ def default_config_path(name: str) -> Path:
 DEFAULT_VEHICLES = Path("configs/vehicles")
 
 
+# --------------------------------------------------------------------------- reading and checking tables
+def read_table(path, what="table") -> pd.DataFrame:
+    """Read a CSV table (UTF-8, an optional BOM) with clean, unique column names.
+
+    Raises InputError naming the file when it is missing, not a file, empty, not text or not CSV,
+    or when a column name repeats.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise InputError("file not found", path=p, layer=what)
+    if not p.is_file():
+        raise InputError("not a file", path=p, layer=what)
+    try:
+        df = pd.read_csv(p, encoding="utf-8-sig")
+    except pd.errors.EmptyDataError:
+        raise InputError("empty file (no header row)", path=p, layer=what) from None
+    except UnicodeDecodeError:
+        raise InputError("not a text CSV file (not UTF-8)", path=p, layer=what) from None
+    except Exception as exc:  # noqa: BLE001 - pandas raises many types
+        raise InputError(f"cannot be read as CSV ({exc})", path=p, layer=what) from None
+    return _clean_columns(df, p)
+
+
+def _clean_columns(df: pd.DataFrame, source) -> pd.DataFrame:
+    """``df`` with its column names stripped of spaces and a BOM; InputError if a name repeats.
+
+    pandas renames a repeated column ``x`` to ``x.1``, ``x.2``: such a name next to ``x`` counts
+    as a repeat too.
+    """
+    names = [str(c).strip().lstrip("\ufeff").strip() for c in df.columns]
+    first = {}
+    for i, c in enumerate(names):
+        m = re.fullmatch(r"(.+)\.(\d+)", c)
+        base = m.group(1) if m and m.group(1) in first else c
+        if base in first:
+            raise InputError(f"duplicate column: columns {first[base] + 1} and {i + 1} are both '{base}' "
+                             "(each column may appear once)", path=source, layer=base)
+        first[base] = i
+    if names != list(df.columns):
+        df = df.copy()
+        df.columns = names
+    return df
+
+
+def _blank(series: pd.Series) -> np.ndarray:
+    """Cells that are empty: missing or only spaces."""
+    return (series.isna() | (series.astype(str).str.strip() == "")).to_numpy()
+
+
+def _show(x) -> str:
+    """A cell as the message shows it: text quoted, numbers as Python floats."""
+    return repr(x) if isinstance(x, str) else repr(float(x))
+
+
+def _plural(k: int, word: str) -> str:
+    return f"{k} {word}" if k == 1 else f"{k} {word}s"
+
+
+def numeric_column(df: pd.DataFrame, col: str, source, rng: Range | None = None) -> np.ndarray:
+    """Column ``col`` as floats, empty cells NaN.
+
+    Raises InputError naming the column, the count, the rows and the first bad value when a
+    cell holds text that is not a number, a number that is not finite, or (with ``rng``) a
+    value outside the physical range.
+    """
+    s = df[col]
+    blank = _blank(s)
+    v = pd.to_numeric(s.where(~blank), errors="coerce").to_numpy(dtype=float)
+    checks = [(~blank & np.isnan(v), "not a number", "give a number, or leave the cell empty for the default"),
+              (np.isinf(v), "not finite", "give a finite number, or leave the cell empty for the default")]
+    if rng is not None:
+        checks.append((rng.outside(v), f"outside the physical range {rng.text()}", rng.reason))
+    for bad, what, hint in checks:
+        if bad.any():
+            k = int(bad.sum())
+            raise InputError(f"{_plural(k, 'value')} {what} at {_at(bad)} (first: {_show(s[bad].iloc[0])})"
+                             + (f"; {hint}" if hint else ""), path=source, layer=col)
+    return v
+
+
+def check_table(df: pd.DataFrame, source="table") -> pd.DataFrame:
+    """The table with clean column names and every input column of :data:`ranges.BY_COLUMN` as
+    floats, checked (:func:`numeric_column`). InputError if it has no data rows."""
+    df = _clean_columns(df, source)
+    if len(df) == 0:
+        raise InputError("no data rows (a header only)", path=source)
+    out = df.copy()
+    for c in df.columns:
+        if c in BY_COLUMN:
+            out[c] = numeric_column(df, c, source, BY_COLUMN[c])
+    return out
+
+
+def _require(df, rows, cols, source, needed_for):
+    """InputError if a row of ``rows`` has an empty cell in one of ``cols``."""
+    for c in cols:
+        empty = rows & _blank(df[c])
+        if empty.any():
+            raise InputError(f"{_plural(int(empty.sum()), 'empty cell')} at {_at(empty)}; a value is needed "
+                             f"{needed_for}", path=source, layer=c)
+
+
 def _num(df, col, default=np.nan):
+    """A column of a :func:`check_table` frame as floats, empty cells ``default``."""
     if col not in df.columns:
         return np.full(len(df), default, dtype=float)
-    v = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
+    v = np.asarray(df[col], dtype=float)
     return np.where(np.isnan(v), default, v)
 
 
@@ -89,57 +200,81 @@ def numeric_covariates(df: pd.DataFrame) -> dict[str, np.ndarray]:
 
 def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=DEFAULT_VEHICLES,
                  options: ModelOptions = ModelOptions(), source="table") -> PreparedRows:
-    """Validate a conditions table and build the per-group model inputs (no evaluation)."""
+    """Validate a conditions table and build the per-group model inputs (no evaluation).
+
+    Every input column is checked against its physical range (:func:`check_table`); each row
+    needs its soil and running gear given in full (no empty cell where no default applies).
+    """
+    df = check_table(df, source)
     n = len(df)
-    explicit_soil = np.zeros(n, bool)
-    if _has(df, SOIL_PARAM_COLUMNS):
-        explicit_soil = np.all([np.isfinite(_num(df, c)) for c in SOIL_PARAM_COLUMNS], axis=0)
+    given = np.array([np.isfinite(_num(df, c)) for c in SOIL_PARAM_COLUMNS])
+    explicit_soil = given.all(axis=0)
+    partial = given.any(axis=0) & ~explicit_soil
+    if partial.any():
+        i = int(np.flatnonzero(partial)[0])
+        empty = [c for c, g in zip(SOIL_PARAM_COLUMNS, given[:, i]) if not g]
+        raise InputError(f"{_at(partial)}: some explicit soil parameters but not all (row {i + 1} has "
+                         f"no {', '.join(empty)}): give all of {', '.join(SOIL_PARAM_COLUMNS)}, or none and 'uscs'",
+                         path=source, layer="soil")
     need_db = ~explicit_soil
     if need_db.any():
         if "uscs" not in df.columns:
             missing = [c for c in SOIL_PARAM_COLUMNS if c not in df.columns]
-            raise InputError(f"rows {_rows(need_db)} have no soil: give 'uscs' with 'moisture_pct' and "
-                             f"'dry_density_g_cm3', or all of {', '.join(SOIL_PARAM_COLUMNS)} (missing: {', '.join(missing)})",
-                             path=source, layer="soil")
+            raise InputError(f"{_at(need_db)}: no soil: give 'uscs' with 'moisture_pct' and "
+                             f"'dry_density_g_cm3', or all of {', '.join(SOIL_PARAM_COLUMNS)}"
+                             + (f" (missing: {', '.join(missing)})" if missing else ""), path=source, layer="soil")
         for col in ("moisture_pct", "dry_density_g_cm3"):
             if col not in df.columns:
                 raise InputError(f"column '{col}' is needed with 'uscs'", path=source, layer="soil")
+        _require(df, need_db, ("uscs", "moisture_pct", "dry_density_g_cm3"), source,
+                 "for soil by USCS class (or give the explicit soil parameters)")
         if db is None:
             raise ConfigError("a soil database is needed for rows given by 'uscs'")
 
     if "vehicle" in df.columns:
-        has_vehicle = df["vehicle"].notna().to_numpy() & (df["vehicle"].astype(str).str.strip() != "").to_numpy()
+        has_vehicle = ~_blank(df["vehicle"])
     else:
         has_vehicle = np.zeros(n, bool)
-    if (~has_vehicle).any() and not _has(df, WHEEL_COLUMNS):
-        raise InputError(f"rows {_rows(~has_vehicle)} have no running gear: give 'vehicle' or all of "
-                         f"{', '.join(WHEEL_COLUMNS)}", path=source, layer="running gear")
-
-    # Validate ranges of what is given.
-    for col, lo, hi in (("moisture_pct", 0, 1000), ("dry_density_g_cm3", 0.5, 2.8), ("slope_pct", -500, 500),
-                        ("slip", -1, 1), ("wheel_radius_m", 1e-3, 5), ("wheel_width_m", 1e-3, 5), ("load_N", 0, 1e7)):
-        if col in df.columns:
-            v = pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float)
-            bad = np.isfinite(v) & ((v < lo) | (v > hi))
-            if bad.any():
-                raise InputError(f"column '{col}' out of physical range [{lo}, {hi}] at rows {_rows(bad)} "
-                                 f"(e.g. {v[bad][0]})", path=source, layer=col)
+    wheel_rows = ~has_vehicle
+    if wheel_rows.any():
+        if not _has(df, WHEEL_COLUMNS):
+            raise InputError(f"{_at(wheel_rows)}: no running gear: give 'vehicle' or all of "
+                             f"{', '.join(WHEEL_COLUMNS)}", path=source, layer="running gear")
+        _require(df, wheel_rows, WHEEL_COLUMNS, source, "for the running gear (or give a 'vehicle')")
+        defl, radius = _num(df, "tire_deflection_m", 0.0), _num(df, "wheel_radius_m")
+        bad = wheel_rows & (defl >= radius)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(f"tire deflection not less than the wheel radius at {_at(bad)} (first: "
+                             f"{defl[i]:g} m with radius {radius[i]:g} m)", path=source, layer="tire_deflection_m")
 
     gear_groups = []
     if has_vehicle.any():
-        for name in sorted(set(df.loc[has_vehicle, "vehicle"].astype(str).str.strip())):
-            rows = has_vehicle & (df["vehicle"].astype(str).str.strip() == name).to_numpy()
-            gear_groups.append((rows, Gear.from_vehicle(_vehicle(name, vehicles_dir, source))))
-    if (~has_vehicle).any():
-        rows = ~has_vehicle
-        sub = df[rows]
+        names = df["vehicle"].astype(str).str.strip().to_numpy()
+        for name in sorted(set(names[has_vehicle])):
+            rows = has_vehicle & (names == name)
+            gear_groups.append((rows, Gear.from_vehicle(_vehicle(name, vehicles_dir, source, rows))))
+    if wheel_rows.any():
+        sub = df[wheel_rows]
         grouser = _num(sub, "grouser_height_m", 0.0)
         lug = _num(sub, "lug_fraction", np.nan)
         lug = np.where(np.isfinite(lug), lug, np.where(grouser > 0, 1.0, 0.0))
-        gear_groups.append((rows, Gear(
+        gear_groups.append((wheel_rows, Gear(
             radius=_num(sub, "wheel_radius_m"), width=_num(sub, "wheel_width_m"),
             deflection=_num(sub, "tire_deflection_m", 0.0), wheel_load=_num(sub, "load_N"),
             n_axles=_num(sub, "n_axles", 1.0), lug_fraction=lug, design_slip=_num(sub, "design_slip", 0.2))))
+
+    if explicit_soil.any():
+        width = np.full(n, np.nan)
+        for rows, gear in gear_groups:
+            width[rows] = gear.width
+        kc, kphi = _num(df, "soil_kc_kN_m_n1"), _num(df, "soil_kphi_kN_m_n2")
+        bad = explicit_soil & bekker_modulus_bad(kc, kphi, width)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(f"Bekker modulus kc/b + kphi not > 0 at the wheel width b at {_at(bad)} "
+                             f"(first: kc {kc[i]:g}, kphi {kphi[i]:g}, b {width[i]:g} m: {kc[i] / width[i] + kphi[i]:.6g} "
+                             "kN/m^(n+2)); the soil would carry no load", path=source, layer="soil_kc_kN_m_n1")
 
     covs = numeric_covariates(df)
     prepared = []
@@ -153,7 +288,8 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
                                           _num(sub, "soil_c_kPa"), _num(sub, "soil_phi_deg"), _num(sub, "soil_K_m"),
                                           width, pmax_kPa=_num(sub, "soil_pmax_kPa"))
         if (~ex).any():
-            cls = _class_codes(sub["uscs"], source)
+            cls = np.zeros(len(sub), np.int64)          # 0 = nodata where the soil is explicit
+            cls[~ex] = _class_codes(sub["uscs"][~ex], source, np.flatnonzero(rows)[~ex])
             soil_d = soil_from_database(db, cls, _num(sub, "moisture_pct"), _num(sub, "dry_density_g_cm3"),
                                         _num(sub, "temperature_C", 20.0), _num(sub, "layer_depth_m", np.inf),
                                         width, gear.lug_fraction, options)
@@ -206,51 +342,69 @@ def _merge(ex, a, b):
 
 
 def _rows(mask):
+    """The 1-based data rows of ``mask`` (the first 8)."""
     idx = np.flatnonzero(mask) + 1
     s = ", ".join(str(i) for i in idx[:8])
     return s + (" ..." if len(idx) > 8 else "")
 
 
-def _class_codes(series, source):
-    names = series.astype(str)
+def _at(mask):
+    """'row 3' or 'rows 3, 5, ...' for the rows of ``mask``."""
+    return ("row " if int(np.count_nonzero(mask)) == 1 else "rows ") + _rows(mask)
+
+
+def _class_codes(series, source, index=None):
+    """Class codes of the USCS names in ``series``, which holds the table rows ``index`` (0-based;
+    all rows if None). UnknownSoilClassError names the unknown names and their rows."""
+    names = series.astype(str).str.strip()
     canon = names.map(codes.canonical_class)
-    bad = sorted(set(names[canon.isna()]))
-    if bad:
-        raise UnknownSoilClassError(f"unknown USCS class(es) {bad[:10]} (known: {', '.join(codes.known_class_names())})",
-                                    path=source, layer="uscs")
+    unknown = canon.isna().to_numpy()
+    if unknown.any():
+        at = (np.arange(len(names)) if index is None else np.asarray(index))[unknown]
+        mask = np.zeros(int(at.max()) + 1, bool)
+        mask[at] = True
+        raise UnknownSoilClassError(f"unknown USCS class(es) {sorted(set(names[unknown]))[:10]} at {_at(mask)} "
+                                    f"(known: {', '.join(codes.known_class_names())})", path=source, layer="uscs")
     return canon.map(codes.CLASS_INDEX).to_numpy(dtype=np.int64)
 
 
-def _vehicle(name, vehicles_dir, source):
+def _vehicle(name, vehicles_dir, source, rows):
+    """The vehicle config named ``name`` (a YAML in ``vehicles_dir`` or a path) for ``rows``."""
     d = Path(vehicles_dir)
     p = d / f"{name}.yaml"
-    if not p.exists():
+    if not p.is_file():
         p = Path(name)
-    if not p.exists():
+    if not p.is_file():
         known = sorted(q.stem for q in d.glob("*.yaml")) if d.is_dir() else []
-        raise InputError(f"unknown vehicle '{name}' (known in {d}: {', '.join(known) or 'none'})",
+        raise InputError(f"unknown vehicle '{name}' at {_at(rows)} (known in {d}: {', '.join(known) or 'none'})",
                          path=source, layer="vehicle")
-    return load_vehicle(p)
+    try:
+        return load_vehicle(p)
+    except (ConfigError, OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"vehicle '{name}' at {_at(rows)} cannot be used: {exc}", path=source,
+                         layer="vehicle") from None
+
+
+def load_options(model_config=None, model_name=None) -> ModelOptions:
+    """Model options from a model-config YAML (default options if None), with ``model_name``."""
+    try:
+        options = load_model_options(model_config) if model_config else ModelOptions()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot be read ({exc})", path=model_config, layer="model config") from None
+    return options.model_copy(update={"name": model_name}) if model_name else options
 
 
 def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_config=None, overwrite=False,
                  model_name=None) -> int:
     """Read a conditions CSV, predict, write the predictions CSV atomically. Returns the row count."""
     src = Path(conditions)
-    if not src.exists():
-        raise InputError("file not found", path=src, layer="conditions")
-    out = check_output(out_csv, overwrite)
-    try:
-        df = pd.read_csv(src)
-    except Exception as exc:  # noqa: BLE001 - pandas raises many types
-        raise InputError(f"cannot be read as CSV ({exc})", path=src, layer="conditions") from None
-    options = load_model_options(model_config) if model_config else ModelOptions()
-    if model_name:
-        options = options.model_copy(update={"name": model_name})
+    dbp = Path(database) if database else default_config_path("st_database.csv")
+    out = check_output(out_csv, overwrite, inputs=[src, dbp] + ([model_config] if model_config else []))
+    df = read_table(src, "conditions")
+    options = load_options(model_config, model_name)
     db = None
     if "uscs" in df.columns and options.name != "cone_index":
-        dbp = Path(database) if database else default_config_path("st_database.csv")
-        if not dbp.exists():
+        if not dbp.is_file():
             raise InputError("soil database not found (pass --database)", path=dbp, layer="database")
         db = SoilDatabase.from_csv(dbp)
     res = predict_frame(df, db=db, vehicles_dir=Path(vehicles_dir) if vehicles_dir else default_config_path("vehicles"),
