@@ -6,20 +6,37 @@ to the folder of the configuration file (default: that folder).
 
 from __future__ import annotations
 
+import math
+import typing
 from pathlib import Path
-from typing import Any, Literal, Optional, Union
+from typing import Annotated, Any, Literal, Optional, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, PlainSerializer, ValidationError, create_model,
+                      field_validator, model_validator)
 
 from .codes import DEFAULT_USCS_CODES, canonical_class, known_class_names
 from .errors import ConfigError
+from .physics.extensions import CATALOGUE, WHEEL_QUANTITIES
 
 GRAVITY = 9.80665  # m/s^2
 
+#: default of a run's ``max_cells``: the largest target grid it accepts
+DEFAULT_MAX_CELLS = 2e9
+
+#: a configuration file larger than this is refused [bytes]
+MAX_CONFIG_BYTES = 1 << 20
+#: alias uses (``*name``, including merge keys) a configuration file may hold
+MAX_YAML_ALIASES = 100
+#: nodes a configuration may hold once every alias is expanded
+MAX_YAML_NODES = 100_000
+#: nesting depth of mappings and lists a configuration may reach
+MAX_YAML_DEPTH = 64
+
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # unknown keys are errors; every float must be finite (.nan / .inf are refused, naming the key)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------------------- vehicle
@@ -118,6 +135,63 @@ class VehicleConfig(_Strict):
         return self.weight_N / self.n_wheels
 
 
+# --------------------------------------------------------------------------- model extensions
+def _mechanism_entry(m) -> type:
+    """Typed model of one catalogue mechanism's entry: ``{name, parameters: {<its parameters>}}``.
+
+    Parameters may be omitted (the term then uses its neutral default); unknown ones are errors
+    that list the mechanism's parameters.
+    """
+    camel = "".join(w.title() for w in m.name.split("_"))
+    params = create_model(f"{camel}Parameters", __base__=_Strict, __doc__=f"Parameters of '{m.name}': {m.doc}.",
+                          **{p: (float, Field(None, description=f"bounds {b}")) for p, b in zip(m.parameters, m.bounds)})
+    return create_model(f"{camel}Extension", __base__=_Strict, __doc__=f"Extension '{m.name}' ({m.reference}).",
+                        name=(Literal[m.name], ...), parameters=(params, Field(None)))
+
+
+class EmpiricalExtension(_Strict):
+    """A fitted, labelled correction of one output quantity against one covariate (``validate``).
+
+    The correction is the hinge function ``physics.extensions.hinge_eval`` of the standardised
+    covariate; relative to (|value| + relative_eps) when ``relative_eps`` is given.
+    """
+
+    name: Literal["empirical"]
+    quantity: Literal[WHEEL_QUANTITIES]  # type: ignore[valid-type]
+    covariate: str = Field(min_length=1)
+    relative_eps: Optional[float] = Field(None, ge=0)
+    x_mean: float
+    x_scale: float = Field(gt=0)
+    knots: list[float]
+    coefficients: list[float]
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        if len(self.coefficients) != len(self.knots) + 2:
+            raise ValueError(f"an empirical correction with {len(self.knots)} knots needs {len(self.knots) + 2} "
+                             f"coefficients, got {len(self.coefficients)}")
+        return self
+
+
+#: the typed entry of each extension name (the catalogue of ``physics.extensions`` plus 'empirical')
+EXTENSION_ENTRIES: dict[str, type] = {**{n: _mechanism_entry(m) for n, m in CATALOGUE.items()},
+                                      "empirical": EmpiricalExtension}
+
+
+def _as_plain_dict(entry: BaseModel) -> dict:
+    # consumers read entries as dicts (e["name"], e.get("parameters", {})): keep what was written
+    return entry.model_dump(exclude_unset=True)
+
+
+#: one validated extension entry, stored as the plain dict that was written
+ExtensionSpec = Annotated[
+    Union[tuple(EXTENSION_ENTRIES.values())],  # type: ignore[valid-type]
+    Field(discriminator="name"),
+    AfterValidator(_as_plain_dict),
+    PlainSerializer(lambda d: dict(d), return_type=dict[str, Any]),
+]
+
+
 # --------------------------------------------------------------------------- model options
 NonSoilBehaviour = Literal["nogo", "firm"]
 
@@ -139,7 +213,7 @@ class ModelOptions(_Strict):
     frozen_below_c: float = Field(-1.0, description="soil colder than this behaves as a firm surface [degC]")
     non_soil: dict[str, NonSoilBehaviour] = Field(
         default_factory=lambda: {"water": "nogo", "rock_paved": "firm", "urban": "firm"})
-    extensions: list[dict[str, Any]] = Field(default_factory=list, description="named model terms (validate)")
+    extensions: list[ExtensionSpec] = Field(default_factory=list, description="named model terms (validate)")
     pass_number: int = Field(1, ge=1, description="pass of the mapped vehicle in a column (1 = first vehicle)")
 
     @field_validator("non_soil")
@@ -186,15 +260,30 @@ class Inputs(_Strict):
 
 
 class GridSpec(_Strict):
+    """``{like: <layer>}``, ``{crs: utm}`` (optionally with ``like`` and ``resolution``), or explicit
+    ``{crs, resolution, bounds}``."""
+
     like: Optional[str] = None
     crs: Optional[str] = None
     resolution: Optional[float] = Field(None, gt=0)
     bounds: Optional[tuple[float, float, float, float]] = None
 
+    @property
+    def is_utm(self) -> bool:
+        return self.crs is not None and self.crs.strip().lower() == "utm"
+
     @model_validator(mode="after")
     def _one_way(self):
+        if self.is_utm:
+            if self.bounds is not None:
+                raise ValueError("crs: utm takes the theatre from a layer's footprint; drop 'bounds' (or give an "
+                                 "explicit crs such as EPSG:32616 with resolution and bounds)")
+            return self
+        if self.like is not None and (self.crs, self.resolution, self.bounds) != (None, None, None):
+            raise ValueError("'like: <input name>' takes that layer's grid as it is; crs, resolution and bounds go "
+                             "with an explicit grid (or use crs: utm with like and resolution)")
         if self.like is None and (self.crs is None or self.resolution is None or self.bounds is None):
-            raise ValueError("give either 'like: <input name>' or all of crs, resolution and bounds")
+            raise ValueError("give either 'like: <input name>', 'crs: utm', or all of crs, resolution and bounds")
         if self.bounds is not None:
             x0, y0, x1, y1 = self.bounds
             if not (x1 > x0 and y1 > y0):
@@ -219,8 +308,9 @@ class RunConfig(_Strict):
     model_config_path: Optional[str] = Field(None, alias="model_config")
     outputs: Outputs = Outputs()
     chunks: int = Field(512, ge=16, le=8192)
+    max_cells: float = Field(DEFAULT_MAX_CELLS, gt=0, description="largest target grid accepted [cells]")
 
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
 
     @field_validator("model", mode="before")
     @classmethod
@@ -229,33 +319,188 @@ class RunConfig(_Strict):
 
 
 # --------------------------------------------------------------------------- loading
+def _members(t) -> list:
+    """The alternatives of an annotation (Optional / Union / Annotated unwrapped)."""
+    origin = typing.get_origin(t)
+    if origin is Annotated:
+        return _members(typing.get_args(t)[0])
+    if origin is Union:
+        return [m for a in typing.get_args(t) for m in _members(a)]
+    return [t]
+
+
+def _is_model(t) -> bool:
+    return isinstance(t, type) and issubclass(t, BaseModel)
+
+
+def _tag_of(model) -> Optional[str]:
+    f = model.model_fields.get("name")
+    args = typing.get_args(f.annotation) if f is not None and typing.get_origin(f.annotation) is Literal else ()
+    return args[0] if len(args) == 1 else None
+
+
+def _key_of(name, field) -> str:
+    return field.alias or name
+
+
+def _walk(model_cls, loc):
+    """(display location, model class at the end of ``loc`` or None) for a pydantic error location.
+
+    List indices show as ``[i]``, field names as the keys users write (aliases), and the tags of
+    tagged unions (e.g. an extension's name) and the type names of plain unions are dropped.
+    """
+    parts, cur = [], [model_cls]
+    for p in loc:
+        models = [m for t in cur for m in _members(t) if _is_model(m)]
+        if isinstance(p, int):
+            parts.append(f"[{p}]")
+            cur = [a for t in cur for m in _members(t) if typing.get_origin(m) in (list, tuple)
+                   for a in typing.get_args(m)[:1]]
+            continue
+        tagged = [m for m in models if _tag_of(m) == p]
+        if tagged and len(models) > 1:
+            cur = tagged
+            continue
+        field = None
+        for m in models:
+            for name, f in m.model_fields.items():
+                if p in (name, f.alias):
+                    field = f
+                    break
+            if field is not None:
+                break
+        if field is not None:
+            parts.append(("." if parts else "") + _key_of(p, field))
+            cur = [field.annotation]
+            continue
+        dicts = [m for t in cur for m in _members(t) if typing.get_origin(m) is dict]
+        if dicts:
+            parts.append(("." if parts else "") + str(p))
+            cur = [typing.get_args(d)[1] for d in dicts]
+            continue
+        if len([m for t in cur for m in _members(t)]) > 1:
+            continue  # the type name of one alternative of a plain union (str, float, ...)
+        parts.append(("." if parts else "") + str(p))
+        cur = []
+    models = [m for t in cur for m in _members(t) if _is_model(m)]
+    return "".join(parts) or "(top level)", (models[0] if len(models) == 1 else None)
+
+
+def _valid_keys(model) -> list:
+    return sorted(_key_of(n, f) for n, f in model.model_fields.items())
+
+
 def _format_validation(err: ValidationError, path, model_cls) -> str:
-    lines = []
-    for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+    errors = err.errors()
+    # a non-finite number in a union field (e.g. moisture: path or number) fails every alternative:
+    # report only that it must be finite
+    finite = {tuple(e["loc"][:-1]) for e in errors if e["type"] == "finite_number" and e["loc"][-1:] == ("float",)}
+    lines, seen = [], set()
+    for e in errors:
+        loc = tuple(e["loc"])
+        if loc[:-1] in finite and loc[-1:] != ("float",) and isinstance(loc[-1], str):
+            continue
+        where, _ = _walk(model_cls, loc)
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
-            parent = model_cls
-            for p in e["loc"][:-1]:
-                f = getattr(parent, "model_fields", {}).get(p)
-                ann = getattr(f, "annotation", None) if f else None
-                parent = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
-                if parent is None:
-                    break
-            valid = sorted(parent.model_fields) if parent is not None else []
-            msg = f"unknown key (valid keys: {', '.join(valid)})" if valid else "unknown key"
-        lines.append(f"  {loc}: {msg}")
+            _, parent = _walk(model_cls, loc[:-1])
+            if loc[-2:-1] == ("parameters",) and parent is not None:
+                # a misspelled parameter of a catalogue mechanism (tag before 'parameters')
+                of = f" of '{loc[-3]}'" if len(loc) >= 3 and isinstance(loc[-3], str) else ""
+                msg = f"unknown parameter{of} (valid parameters: {', '.join(parent.model_fields)})"
+            else:
+                valid = _valid_keys(parent) if parent is not None else []
+                msg = f"unknown key (valid keys: {', '.join(valid)})" if valid else "unknown key"
+        elif e["type"] == "finite_number":
+            msg = f"must be a finite number, got {e.get('input')!r}"
+        elif e["type"] in ("union_tag_invalid", "union_tag_not_found") and where.split(".")[-1].startswith("extensions"):
+            got = e.get("ctx", {}).get("tag")
+            msg = (f"unknown extension {got!r}" if e["type"] == "union_tag_invalid" else "no extension 'name'") + \
+                  f" (known: {', '.join(EXTENSION_ENTRIES)})"
+        elif e["type"] == "value_error":
+            msg = msg.removeprefix("Value error, ")
+        if (where, msg) in seen:
+            continue
+        seen.add((where, msg))
+        lines.append(f"  {where}: {msg}")
     return f"{path}: invalid configuration\n" + "\n".join(lines)
 
 
+class _TooBig(Exception):
+    pass
+
+
+def _check_yaml_graph(root):
+    """Refuse a node graph with too many aliases, expanded nodes or levels (alias bombs, cycles)."""
+    sizes, active, aliases = {}, set(), [0]
+
+    def size(node, depth):
+        key = id(node)
+        if key in sizes:
+            aliases[0] += 1
+            if aliases[0] > MAX_YAML_ALIASES:
+                raise _TooBig(f"more than {MAX_YAML_ALIASES} alias uses (*name); a configuration needs only a few")
+            return sizes[key]
+        if key in active:
+            raise _TooBig("an alias refers to a node that contains it (a recursive structure)")
+        if depth > MAX_YAML_DEPTH:
+            raise _TooBig(f"nested more than {MAX_YAML_DEPTH} levels deep")
+        active.add(key)
+        n = 1
+        if isinstance(node, yaml.SequenceNode):
+            n += sum(size(c, depth + 1) for c in node.value)
+        elif isinstance(node, yaml.MappingNode):
+            n += sum(size(k, depth + 1) + size(v, depth + 1) for k, v in node.value)
+        active.discard(key)
+        sizes[key] = n
+        if n > MAX_YAML_NODES:
+            raise _TooBig(f"more than {MAX_YAML_NODES:,} values once its aliases are expanded")
+        return n
+
+    if root is not None:
+        size(root, 0)
+
+
 def read_yaml(path) -> dict:
+    """A YAML mapping from a configuration file, read safely.
+
+    Refused with a ConfigError naming the file: a missing file or a folder, a file larger than
+    ``MAX_CONFIG_BYTES``, text that is not UTF-8, invalid YAML, and documents whose aliases would
+    expand beyond ``MAX_YAML_ALIASES`` uses or ``MAX_YAML_NODES`` values (or recurse).
+    """
     p = Path(path)
     if not p.exists():
         raise ConfigError(f"{p}: configuration file not found")
+    if p.is_dir():
+        raise ConfigError(f"{p}: is a folder, not a configuration file")
     try:
-        data = yaml.safe_load(p.read_text())
+        n = p.stat().st_size
+        if n > MAX_CONFIG_BYTES:
+            raise ConfigError(f"{p}: {n:,} bytes is too large for a configuration file "
+                              f"(at most {MAX_CONFIG_BYTES:,} bytes)")
+        raw = p.read_bytes()[:MAX_CONFIG_BYTES + 1]
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{p}: too large for a configuration file (at most {MAX_CONFIG_BYTES:,} bytes)")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a text configuration file (not UTF-8: byte 0x{raw[exc.start]:02x} at "
+                          f"offset {exc.start})") from None
+    loader = yaml.SafeLoader(text)
+    try:
+        root = loader.get_single_node()
+        _check_yaml_graph(root)
+        data = loader.construct_document(root) if root is not None else None
+    except _TooBig as exc:
+        raise ConfigError(f"{p}: refused: {exc}") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML: {exc}") from exc
+        raise ConfigError(f"{p}: not valid YAML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{p}: refused: nested too deeply") from None
+    finally:
+        loader.dispose()
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: expected a mapping of keys at the top level")
     return data

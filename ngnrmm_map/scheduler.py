@@ -1,10 +1,60 @@
-"""Which dask scheduler runs a map: the threaded one, or a dask.distributed cluster."""
+"""Which dask scheduler runs a map: the threaded one, or a dask.distributed cluster.
+
+Valid specs (``check_scheduler``): ``threads`` (default), ``synchronous`` (one thread, for
+debugging), ``local:N`` (a LocalCluster of N worker processes, 1 <= N <= ``MAX_LOCAL_WORKERS``),
+and the address of a running dask.distributed scheduler, ``tcp://host:port``, ``tls://host:port``
+(with the TLS settings in the dask configuration) or ``host:port``. dask's ``processes`` scheduler
+is not one of them: the map's writers live in the calling process and cannot be sent to other
+processes (use ``local:N``).
+"""
 
 from __future__ import annotations
 
 import logging
+import re
 
 from .errors import InputError
+
+MAX_LOCAL_WORKERS = 256
+VALID_FORMS = ("threads", "synchronous", f"local:N (1 <= N <= {MAX_LOCAL_WORKERS})", "tcp://host:port",
+               "tls://host:port", "host:port")
+
+_HOST = r"(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9._-]*[A-Za-z0-9])?)"
+_ADDRESS = re.compile(rf"^(?:(?P<scheme>tcp|tls)://)?(?P<host>{_HOST}):(?P<port>[0-9]{{1,5}})$")
+
+
+def _refuse(problem: str, spec):
+    raise InputError(f"{problem}; valid schedulers: {', '.join(VALID_FORMS)}", path=spec, layer="scheduler")
+
+
+def check_scheduler(spec) -> str:
+    """``spec`` if it names a scheduler a map can run on; otherwise InputError listing the valid forms."""
+    if not isinstance(spec, str) or not spec.strip():
+        _refuse("no scheduler given", spec)
+    s = spec.strip()
+    if s in ("threads", "synchronous"):
+        return s
+    if s == "processes":
+        _refuse("dask's 'processes' scheduler cannot write the map's outputs (they are open in this process); "
+                "use local:N for N worker processes", spec)
+    if s.startswith("local:"):
+        n = s.split(":", 1)[1]
+        if not re.fullmatch(r"[0-9]{1,4}", n):
+            _refuse(f"local:N needs a whole number of worker processes, got '{n}'", spec)
+        if not 1 <= int(n) <= MAX_LOCAL_WORKERS:
+            _refuse(f"local:N needs 1 to {MAX_LOCAL_WORKERS} worker processes, got {int(n)}", spec)
+        return s
+    m = _ADDRESS.match(s)
+    if m is None:
+        if "://" in s:
+            scheme = s.split("://", 1)[0]
+            if scheme in ("tcp", "tls"):
+                _refuse(f"a {scheme}:// address needs a host and a port ({scheme}://host:port)", spec)
+            _refuse(f"unsupported scheduler address scheme '{scheme}://'", spec)
+        _refuse("not a scheduler name or a host:port address", spec)
+    if not 1 <= int(m["port"]) <= 65535:
+        _refuse(f"port {int(m['port'])} is not in 1..65535", spec)
+    return s
 
 
 def is_distributed(scheduler) -> bool:
@@ -14,17 +64,37 @@ def is_distributed(scheduler) -> bool:
 
 
 def client_for(scheduler):
-    """A dask.distributed ``(Client, cluster or None)`` for ``local:N`` or a scheduler address."""
+    """A dask.distributed ``(Client, cluster or None)`` for ``local:N`` or a scheduler address.
+
+    An invalid spec, a cluster that cannot start, and a scheduler that cannot be reached (or
+    spoken to, e.g. ``tls://`` without TLS settings) raise InputError.
+    """
+    scheduler = check_scheduler(scheduler)
+    if not is_distributed(scheduler):
+        raise InputError("is not a dask.distributed scheduler (local:N or an address)", path=scheduler,
+                         layer="scheduler")
     try:
         from distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - distributed is a dependency
         raise InputError(f"dask.distributed is not installed ({exc})", layer="scheduler") from None
     if scheduler.startswith("local:"):
         n = int(scheduler.split(":", 1)[1])
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
-        return Client(cluster), cluster
+        cluster = None
+        try:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+            return Client(cluster), cluster
+        except (OSError, RuntimeError, ValueError, TimeoutError) as exc:
+            if cluster is not None:
+                cluster.close()
+            raise InputError(f"cannot start a local cluster of {n} workers ({exc})", path=scheduler,
+                             layer="scheduler") from None
     try:
         return Client(scheduler, timeout="20s"), None
-    except OSError as exc:
+    except (OSError, TimeoutError) as exc:
         raise InputError(f"cannot reach the dask scheduler ({exc})", path=scheduler, layer="scheduler") from None
+    except (TypeError, ValueError) as exc:
+        hint = ("; a tls:// address needs the TLS settings (distributed.comm.tls) in the dask configuration"
+                if scheduler.startswith("tls://") else "")
+        raise InputError(f"cannot connect to the dask scheduler ({exc}){hint}", path=scheduler,
+                         layer="scheduler") from None

@@ -20,11 +20,14 @@ from .common import fail as _fail
               help="soil model (overrides the config's model.name; default simple_terramechanics)")
 @click.option("--quiet", is_flag=True, help="no progress bar")
 @click.option("--scheduler", default="threads", show_default=True,
-              help="threads | synchronous | local:N (a LocalCluster of N worker processes) | a dask.distributed "
-                   "scheduler address (tcp://host:8786)")
+              help="threads | synchronous | local:N (a LocalCluster of N worker processes, 1-256) | a "
+                   "dask.distributed scheduler address (tcp://host:8786, tls://host:8786 or host:8786)")
 def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_name, quiet, scheduler):
     """Map the theatre described by CONFIG (YAML) and write COG GeoTIFFs."""
     try:
+        from ..scheduler import check_scheduler
+
+        scheduler = check_scheduler(scheduler)     # before anything is loaded
         from ..config import load_run
         from ..pipeline import run_pipeline
 
