@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 import logging
 import pkgutil
+import sys
 
 import click
 
@@ -18,7 +19,23 @@ from .. import cli as _pkg
 _NOT_COMMANDS = {"main", "common"}
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Group(click.Group):
+    """The command group; an environment error that no command expected still ends as
+    ``error: ...`` with exit status 2 (a programming error keeps its traceback, status 1)."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except OSError as exc:
+            where = " ".join(f"'{f}'" for f in (exc.filename, exc.filename2) if f)
+            click.echo(f"error: {exc.strerror or exc}{': ' + where if where else ''}", err=True)
+            sys.exit(2)
+        except MemoryError:
+            click.echo("error: out of memory; use smaller chunks (--chunks) or a smaller grid", err=True)
+            sys.exit(2)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="ngnrmm-map")
 @click.option("-v", "--verbose", count=True, help="more log output")
 def cli(verbose):

@@ -34,7 +34,6 @@ import time
 import uuid
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Optional
 
 from ..errors import OutputError, OutputExistsError, OutputLockedError
 
@@ -56,11 +55,16 @@ def new_run_id() -> str:
     return time.strftime("%Y%m%dT%H%M%SZ", time.gmtime()) + "-" + uuid.uuid4().hex[:8]
 
 
-def checkpoint(name: str) -> None:
-    """A named stage boundary of a run (``staged``, ``exchanged`` ...); does nothing.
+#: Called with the name of each stage boundary a command passes; None in normal use. The
+#: fault-injection tests set it to kill the process at a boundary.
+checkpoint_hook = None
 
-    The fault-injection tests replace it to kill the process at each boundary.
-    """
+
+def checkpoint(name: str) -> None:
+    """Mark a stage boundary (``computed``, ``cog:<file>``, ``staged``, ``carried``, ``exchanged``,
+    ``retired``, ``cleaned``)."""
+    if checkpoint_hook is not None:
+        checkpoint_hook(name)
 
 
 # --------------------------------------------------------------------------- renameat2
@@ -294,7 +298,11 @@ class ResultFolder:
                 retired = self.path.parent / (_OLD.format(self.path.name) + self.run_id)
                 os.rename(self.path, retired)
                 checkpoint("retired")
-                os.rename(stage, self.path)
+                try:
+                    os.rename(stage, self.path)
+                except OSError:
+                    os.rename(retired, self.path)
+                    raise
         except OSError as exc:
             raise OutputError(f"cannot move the {self.what}'s outputs into '{self.path}' ({exc}); "
                               "the folder still holds the previous results") from None

@@ -38,10 +38,7 @@ def _reason(exc) -> str:
     text = str(exc) or type(exc).__name__
     if isinstance(exc, OSError) and exc.errno is not None:
         text = exc.strerror or text
-    low = text.lower()
-    if "no space" in low or "file too large" in low or "seek error" in low or "write failed" in low:
-        text += ": the disk may be full or a file-size limit reached"
-    return text
+    return text + "; the disk may be full, a file-size limit reached or the device failing"
 
 
 def verify_geotiff_readable(path):
