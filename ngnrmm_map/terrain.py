@@ -7,6 +7,7 @@ map is reprojected once and rasterised per chunk.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -14,7 +15,7 @@ import dask.array as da
 import numpy as np
 import rasterio
 from rasterio.enums import Resampling
-from rasterio.errors import RasterioIOError
+from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 from rasterio.vrt import WarpedVRT
 from rasterio.warp import transform_bounds
 from rasterio.windows import Window
@@ -138,6 +139,20 @@ def raster_classes(path, grid: Grid, chunks: int, codes: Optional[dict[int, str]
     return arr.map_blocks(_remap_block, mapping, src.src_nodata, str(path), layer, dtype=np.uint8)
 
 
+def quiet_rasterize_georeferencing():
+    """Ignore rasterio's NotGeoreferencedWarning raised within ``rasterio.features.rasterize``.
+
+    ``rasterize`` burns the shapes into a bare in-memory raster built from the numpy block, and
+    some rasterio versions warn that this raster has no georeferencing. The warning is spurious:
+    the block's transform (``Grid.window_transform``) is passed to ``rasterize`` explicitly and
+    maps the shapes' coordinates, which are in the grid's CRS, to the block's cells. Exactly that
+    category from that module is filtered, process-wide and idempotently (``catch_warnings`` is
+    not safe across the threads that compute chunks); it is installed where blocks run, so in
+    worker processes too. NotGeoreferencedWarning from opening an input is left alone.
+    """
+    warnings.filterwarnings("ignore", category=NotGeoreferencedWarning, module=r"rasterio\.features")
+
+
 def vector_classes(path, grid: Grid, chunks: int, field: str = "USCS", vlayer=None, layer="uscs") -> da.Array:
     """Rasterise a polygon soil map's class field onto the grid (chunk by chunk)."""
     import geopandas as gpd
@@ -178,6 +193,7 @@ def vector_classes(path, grid: Grid, chunks: int, field: str = "USCS", vlayer=No
         shapes = [(geoms[i], int(vals[i])) for i in idx]
         if not shapes:
             return np.zeros((r1 - r0, c1 - c0), np.uint8)
+        quiet_rasterize_georeferencing()
         return rasterize(shapes, out_shape=(r1 - r0, c1 - c0), transform=t, fill=0, dtype="uint8")
 
     return da.map_blocks(block, dtype=np.uint8, chunks=da.core.normalize_chunks((chunks, chunks), grid.shape),
