@@ -59,6 +59,20 @@ def check_output(path, overwrite: bool, inputs=()) -> Path:
     return p
 
 
+def check_outputs(outputs, overwrite: bool, inputs=()) -> list:
+    """:func:`check_output` for each of ``outputs`` (None skipped); OutputError if two name one file."""
+    done = []
+    for o in outputs:
+        if o is None:
+            continue
+        p = check_output(o, overwrite, inputs)
+        for q in done:
+            if _same_file(p, q):
+                raise OutputError(f"two outputs name one file '{p}'; give each its own file")
+        done.append(p)
+    return done
+
+
 def _same_file(a: Path, b: Path) -> bool:
     try:
         if a.exists() and b.exists():

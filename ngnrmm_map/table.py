@@ -110,8 +110,10 @@ def _plural(k: int, word: str) -> str:
     return f"{k} {word}" if k == 1 else f"{k} {word}s"
 
 
-def numeric_column(df: pd.DataFrame, col: str, source, rng: Range | None = None) -> np.ndarray:
-    """Column ``col`` as floats, empty cells NaN.
+def numeric_column(df: pd.DataFrame, col: str, source, rng: Range | None = None,
+                   empty_hint: str | None = "for the default") -> np.ndarray:
+    """Column ``col`` as floats, empty cells NaN (``empty_hint``: when the message suggests leaving a
+    cell empty; None: never).
 
     Raises InputError naming the column, the count, the rows and the first bad value when a
     cell holds text that is not a number, a number that is not finite, or (with ``rng``) a
@@ -120,8 +122,9 @@ def numeric_column(df: pd.DataFrame, col: str, source, rng: Range | None = None)
     s = df[col]
     blank = _blank(s)
     v = pd.to_numeric(s.where(~blank), errors="coerce").to_numpy(dtype=float)
-    checks = [(~blank & np.isnan(v), "not a number", "give a number, or leave the cell empty for the default"),
-              (np.isinf(v), "not finite", "give a finite number, or leave the cell empty for the default")]
+    or_empty = f", or leave the cell empty {empty_hint}" if empty_hint else ""
+    checks = [(~blank & np.isnan(v), "not a number", "give a number" + or_empty),
+              (np.isinf(v), "not finite", "give a finite number" + or_empty)]
     if rng is not None:
         checks.append((rng.outside(v), f"outside the physical range {rng.text()}", rng.reason))
     for bad, what, hint in checks:

@@ -42,12 +42,10 @@ def fit_bevameter(plates, shear, json_out, db_rows, pmax_kPa, fluff, n_boot, see
     Wong's equivalent k over plate sizes, spreads and confidence intervals to OUT.json.
     """
     try:
-        from ..atomic import check_output
-        from ..identify import fit_bevameter_files, write_results
+        from ..atomic import check_outputs
+        from ..identify import default_database_path, fit_bevameter_files, write_results
 
-        check_output(json_out, overwrite)
-        if db_rows:
-            check_output(db_rows, overwrite)
+        check_outputs([json_out, db_rows], overwrite, inputs=[plates, shear, database or default_database_path()])
         res, frame, warnings = fit_bevameter_files(
             plates, shear, fluff=fluff, pmax_kPa=pmax_kPa, n_boot=n_boot, seed=seed, shear_ring=shear_ring,
             db_rows=bool(db_rows), uscs=uscs, moisture_pct=moisture_pct, dry_density=dry_density,

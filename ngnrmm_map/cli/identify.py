@@ -50,12 +50,10 @@ def identify(runs, vehicle, json_out, db_rows, weight_N, n_axles, wheel_radius, 
     coast_distance_m. Or one row per test set with mr_coef_mean, mr_coef_std, rut_depth_mean_m.
     """
     try:
-        from ..atomic import check_output
-        from ..identify import identify_file, write_results
+        from ..atomic import check_outputs
+        from ..identify import default_database_path, identify_file, write_results
 
-        check_output(json_out, overwrite)
-        if db_rows:
-            check_output(db_rows, overwrite)
+        check_outputs([json_out, db_rows], overwrite, inputs=[runs, vehicle, database or default_database_path()])
         overrides = {"weight_N": weight_N, "n_axles": n_axles, "radius_m": wheel_radius, "width_m": wheel_width,
                      "deflection_m": tire_deflection}
         res, frame, warnings = identify_file(

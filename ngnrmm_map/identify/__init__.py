@@ -30,7 +30,7 @@ from ..atomic import write_csv_atomic, write_json_atomic
 from ..errors import DatabaseError, InputError
 from ..soil.database import REQUIRED_COLUMNS, SoilDatabase
 from ..soil.state import degree_of_saturation
-from ..table import default_config_path
+from ..table import default_config_path, numeric_column, read_table
 from .bevameter import FitError, reduce_plate_table, reduce_shear_table
 from .vehicle_sensor import (ASSUMPTIONS, RunningGear, identify, mu_soil_coast_down, mu_soil_from_power,
                              mu_vehicle_coast_down, sample_normal)
@@ -70,13 +70,10 @@ def resolve_vehicle(name_or_path) -> Path:
 
 
 def _read_csv(path, what) -> pd.DataFrame:
-    p = Path(path)
-    if not p.is_file():
-        raise FitError(f"{what} file not found", path=p)
     try:
-        return pd.read_csv(p)
-    except Exception as exc:  # noqa: BLE001 - pandas raises many types
-        raise FitError(f"cannot be read as CSV ({exc})", path=p) from None
+        return read_table(path, what)
+    except InputError as exc:
+        raise FitError.from_input_error(exc, what) from None
 
 
 # =========================================================================== database rows
@@ -235,7 +232,7 @@ def fit_bevameter_files(plates, shear=None, *, fluff="auto", pmax_kPa=None, n_bo
     :func:`~ngnrmm_map.identify.bevameter.reduce_shear_table` for the shear table.
     """
     plates = Path(plates)
-    res = reduce_plate_table(_read_csv(plates, "plate"), source=plates, fluff=fluff, pmax_kPa=pmax_kPa,
+    res = reduce_plate_table(_read_csv(plates, "plates"), source=plates, fluff=fluff, pmax_kPa=pmax_kPa,
                              n_boot=n_boot, seed=seed)
     res = {"input": {"plates": str(plates), "shear": str(shear) if shear else None}, **res}
     if shear:
@@ -307,12 +304,10 @@ SUMMARY_COLUMNS = ("mr_coef_mean", "mr_coef_std", "rut_depth_mean_m")
 
 
 def _num_col(df, col, source):
-    v = pd.to_numeric(df[col], errors="coerce")
-    bad = v.isna() & df[col].notna()
-    if bad.any():
-        i = int(np.flatnonzero(bad.to_numpy())[0])
-        raise FitError(f"not a number in data row {i + 1}: {df[col].iloc[i]!r}", path=source, column=col)
-    return v.to_numpy(dtype=float)
+    try:
+        return numeric_column(df, col, source, empty_hint="if not given")
+    except InputError as exc:
+        raise FitError.from_input_error(exc) from None
 
 
 def _gear(df, source, vehicle, overrides):

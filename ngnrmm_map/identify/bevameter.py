@@ -103,6 +103,12 @@ class FitError(InputError):
             problem = f"column '{column}': {problem}"
         super().__init__(problem, path=path)
 
+    @classmethod
+    def from_input_error(cls, exc: InputError, what=None) -> "FitError":
+        """The same file, column and problem as a FitError (``what``: the layer that is the
+        table itself, not a column)."""
+        return cls(exc.problem, path=exc.path, column=None if exc.layer == what else exc.layer)
+
 
 # =========================================================================== weighted lines
 def _wls_line(x, y, w):
@@ -685,14 +691,17 @@ SHEAR_COLUMNS = ("run", "normal_pressure_kPa", "shear_displacement_m", "shear_st
 
 
 def _numeric(df, col, source):
-    import pandas as pd
+    """A column of finite numbers (no empty cells); FitError naming the column and rows."""
+    from ..table import _at, numeric_column
 
-    v = pd.to_numeric(df[col], errors="coerce")
-    bad = v.isna() | ~np.isfinite(v.fillna(0.0))
-    if bad.any():
-        i = int(np.flatnonzero(bad.to_numpy())[0])
-        raise FitError(f"not a finite number in data row {i + 1}: {df[col].iloc[i]!r}", path=source, column=col)
-    return v.to_numpy(dtype=float)
+    try:
+        v = numeric_column(df, col, source, empty_hint=None)
+    except InputError as exc:
+        raise FitError.from_input_error(exc) from None
+    empty = np.isnan(v)
+    if empty.any():
+        raise FitError(f"empty cell at {_at(empty)}: every data row needs a number", path=source, column=col)
+    return v
 
 
 def _require(df, cols, source):

@@ -21,8 +21,9 @@ import pandas as pd
 from scipy.optimize import least_squares
 
 from ..config import ModelOptions
+from ..errors import InputError
 from ..physics.extensions import CATALOGUE, Mechanism, apply_empirical, hinge_eval
-from ..table import evaluate_prepared, prepare_rows
+from ..table import _at, _plural, _require, check_table, evaluate_prepared, numeric_column, prepare_rows
 from .diagnose import covariate_structure, fit_hinge, make_folds
 
 log = logging.getLogger(__name__)
@@ -35,6 +36,12 @@ MECHANISM_SHARE = 0.5
 #: smallest held-out gain (fraction of normalised SSE) that counts as an improvement
 MIN_GAIN = 0.03
 ALPHA = 0.05
+#: rows a covariate needs to be scored at all (``covariate_structure``, ``derived_covariates``);
+#: so also the fewest measured values of a quantity that validate will judge
+MIN_ROWS = 8
+#: training rows every fold needs: the hinge fit of a residual has up to 5 coefficients
+#: (intercept, slope, 3 knots), the empirical correction is fitted only on 6 or more
+MIN_TRAIN_ROWS = 6
 
 
 @dataclass
@@ -81,8 +88,9 @@ def metrics(measured, predicted, quantity):
                 "rmse": float(np.sqrt(np.mean((p - m) ** 2))), "bias": float(np.mean(p - m))}
     res = p - m
     ss = float(np.sum((m - m.mean()) ** 2))
+    constant = np.ptp(m) <= 1e-12 * np.max(np.abs(m))    # no variance to explain: R^2 undefined (null)
     return {"n": int(ok.sum()), "rmse": float(np.sqrt(np.mean(res ** 2))), "bias": float(np.mean(res)),
-            "r2": float(1 - np.sum(res ** 2) / ss) if ss > 0 else None}
+            "r2": None if constant or not ss > 0 else float(1 - np.sum(res ** 2) / ss)}
 
 
 RELATIVE = ("sinkage_m", "motion_resistance_coef", "torque_Nm", "speed_kph")
@@ -271,17 +279,61 @@ def bootstrap(setup: Setup, mech: Mechanism, n_boot, seed):
             for j, k in enumerate(mech.parameters)} if len(d) else {}
 
 
+def check_enough_data(measured: dict, groups, gcol, folds, n_folds: int, source):
+    """InputError unless the table can carry a grouped ``n_folds``-fold validation.
+
+    Needed: at least ``n_folds`` groups (one held out per fold; rows count as groups when no
+    ``group`` or ``test_id`` column is given), ``MIN_ROWS`` measured values of every measured
+    quantity, and ``MIN_TRAIN_ROWS`` training rows in every fold, so
+    max(MIN_ROWS, ceil(MIN_TRAIN_ROWS k / (k - 1))) rows at the least.
+    """
+    n = len(folds)
+    n_groups = len(set(groups)) if groups is not None else n
+    min_rows = max(MIN_ROWS, int(np.ceil(MIN_TRAIN_ROWS * n_folds / (n_folds - 1))))
+    held = f"groups ('{gcol}')" if gcol else "rows (no 'group' or 'test_id' column: each row is held out alone)"
+    need = (f"a {n_folds}-fold validation needs at least {n_folds} {held} and {min_rows} rows, with "
+            f"{MIN_ROWS} measured values of each quantity and {MIN_TRAIN_ROWS} training rows in every fold")
+    if n_groups < n_folds or n < min_rows:
+        have = f"{_plural(n, 'row')}" + (f" in {_plural(n_groups, 'group')}" if gcol else "")
+        raise InputError(f"too little data: {have}; {need} (--folds can go down to 2)",
+                         path=source, layer=gcol or "measurements")
+    for q, v in measured.items():
+        k = int(np.isfinite(v).sum())
+        if k < MIN_ROWS:
+            raise InputError(f"too little data: {k} measured values; {need} (leave the column out, or empty, "
+                             "to validate the others)", path=source, layer=q)
+    train = [int(np.sum(folds != f)) for f in range(n_folds)]
+    if min(train) < MIN_TRAIN_ROWS:
+        raise InputError(f"too little data: one group holds so many of the {n} rows that fold "
+                         f"{int(np.argmin(train)) + 1} trains on {min(train)}; {need}",
+                         path=source, layer=gcol or "measurements")
+
+
 def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", options: ModelOptions = ModelOptions(),
                    n_folds=5, seed=0, n_perm=199, n_boot=50, source="table"):
-    """Run the whole validation on a measurement table; returns (result dict, plot data)."""
-    quantities = [q for q in MEASURED if q in df.columns and pd.to_numeric(df[q], errors="coerce").notna().any()]
+    """Run the whole validation on a measurement table; returns (result dict, plot data).
+
+    Raises InputError when a measured column holds text or non-finite values (``go``: other than
+    0 and 1), or when the table is too small for the grouped K-fold (:func:`check_enough_data`).
+    """
+    df = check_table(df, source).reset_index(drop=True)
+    measured = {q: numeric_column(df, q, source, empty_hint="if not measured") for q in MEASURED if q in df.columns}
+    measured = {q: v for q, v in measured.items() if np.isfinite(v).any()}
+    quantities = list(measured)
     if not quantities:
-        from ..errors import InputError
         raise InputError(f"no measured quantity column (any of: {', '.join(MEASURED)})", path=source, layer="measurements")
-    measured = {q: pd.to_numeric(df[q], errors="coerce").to_numpy(dtype=float) for q in quantities}
+    if "go" in measured:
+        bad = np.isfinite(measured["go"]) & ~np.isin(measured["go"], (0.0, 1.0))
+        if bad.any():
+            raise InputError(f"values other than 0 (NOGO) and 1 (GO) at {_at(bad)} "
+                             f"(first: {measured['go'][bad][0]:g})", path=source, layer="go")
     gcol = "group" if "group" in df.columns else "test_id" if "test_id" in df.columns else None
-    groups = df[gcol].astype(str).to_numpy() if gcol else None
-    setup = Setup(df.reset_index(drop=True), db, vehicles_dir, options, quantities, measured, groups, source)
+    if gcol:
+        _require(df, np.ones(len(df), bool), (gcol,), source, "to hold out whole groups in the K-fold")
+    groups = df[gcol].astype(str).str.strip().to_numpy() if gcol else None
+    folds, k = make_folds(len(df), n_folds, groups, seed)
+    check_enough_data(measured, groups, gcol, folds, n_folds, source)
+    setup = Setup(df, db, vehicles_dir, options, quantities, measured, groups, source)
     all_rows = np.ones(len(df), bool)
     baseline, prep = setup.predict(all_rows, [])
     for q in quantities:
@@ -290,7 +342,6 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
         sd = float(np.nanstd(measured[q])) or 1.0
         setup.scales[q] = max(rm, 1e-3 * sd, 1e-12)
 
-    folds, k = make_folds(len(df), n_folds, groups, seed)
     cov = derived_covariates(setup.df, baseline, prep)
     result = {"n_rows": int(len(df)), "n_folds": int(k), "grouped_by": gcol, "quantities": {}}
     structure = {}
