@@ -33,8 +33,7 @@ from .io.verify import verify_geotiff, verify_png, writing
 from .kernel import MAP_FIELDS, run_map_kernel
 from .model import Gear, evaluate_cells, soil_from_database
 from .ranges import BY_LAYER
-from .scheduler import client_for as _client
-from .scheduler import is_distributed
+from .scheduler import check_scheduler, client_for, is_distributed
 from .soil.database import SoilDatabase
 from .terrain import (
     constant_layer,
@@ -367,6 +366,7 @@ def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, p
 
     Returns the manifest (also written to ``manifest.json``).
     """
+    scheduler = check_scheduler(scheduler)
     with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_MB * 2**20):
         return _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermediates, io_only)
 
@@ -529,7 +529,7 @@ def _compute_distributed(stack, idx, targets, scheduler, progress, ci):
     """
     from distributed import as_completed
 
-    client, cluster = _client(scheduler)
+    client, cluster = client_for(scheduler)
     try:
         blocks = stack.to_delayed()
         r_off = np.cumsum((0,) + stack.chunks[1])
