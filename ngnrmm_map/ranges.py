@@ -67,8 +67,9 @@ class Range:
 STATE_RANGES = (
     Range("moisture_pct", 0.0, 1000.0, "% (gravimetric, dry basis)", "moisture",
           "water content by dry weight: peats hold up to about 10 times their dry weight"),
-    Range("dry_density_g_cm3", 0.5, 2.8, "g/cm3", "density",
-          "from loose organic soils to compacted gravel, below the solids' density (Gs about 2.65-2.8)"),
+    Range("dry_density_g_cm3", 0.05, 2.8, "g/cm3", "density",
+          "from fibric peat (the database's PT row is at 0.2, typical peat 0.1-0.3) to compacted gravel, "
+          "below the solids' density (Gs 2.65-2.8)"),
     Range("temperature_C", -80.0, 80.0, "degC", "temperature",
           "soil temperatures on Earth (about -70 to +70 degC at the surface)"),
     Range("layer_depth_m", 0.0, None, "m", "layer_depth",

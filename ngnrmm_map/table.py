@@ -233,6 +233,16 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
                  "for soil by USCS class (or give the explicit soil parameters)")
         if db is None:
             raise ConfigError("a soil database is needed for rows given by 'uscs'")
+        gs = np.full(n, np.nan)        # non-soil classes have no Gs and are not checked
+        gs[need_db] = db.class_constants(_class_codes(df["uscs"][need_db], source, np.flatnonzero(need_db)))[
+            "specific_gravity"]
+        rho = _num(df, "dry_density_g_cm3")
+        bad = need_db & (rho >= gs)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(f"dry density not below the class's specific gravity at {_at(bad)} (first: "
+                             f"{rho[i]:g} g/cm3 for {str(df['uscs'].iloc[i]).strip()}, Gs {gs[i]:g}): no voids",
+                             path=source, layer="dry_density_g_cm3")
 
     if "vehicle" in df.columns:
         has_vehicle = ~_blank(df["vehicle"])
