@@ -316,13 +316,13 @@ class ResultFolder:
 def _retire(old: Path, live: Path, foreign: Iterable[str]):
     """Move the named foreign entries of a replaced folder into the live one, then delete it."""
     for name in foreign:
-        if (old / name).exists() or (old / name).is_symlink():
-            if not (live / name).exists():
-                try:
-                    os.rename(old / name, live / name)
-                except OSError as exc:
-                    log.warning("could not move '%s' into '%s' (%s); it stays in '%s'", name, live, exc, old)
-                    return
+        src = old / name
+        if (src.exists() or src.is_symlink()) and not (live / name).exists():
+            try:
+                os.rename(src, live / name)
+            except OSError as exc:
+                log.warning("could not move '%s' into '%s' (%s); it stays in '%s'", name, live, exc, old)
+                return
     shutil.rmtree(old, ignore_errors=True)
 
 

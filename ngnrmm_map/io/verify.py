@@ -8,12 +8,14 @@ tile of every overview catches that (GDAL writes a COG's full-resolution tiles l
 from __future__ import annotations
 
 import json
+import logging
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
 import rasterio
 from rasterio._err import CPLE_BaseError
-from rasterio.errors import RasterioError
+from rasterio.errors import NotGeoreferencedWarning, RasterioError
 from rasterio.windows import Window
 
 from ..errors import OutputError
@@ -34,42 +36,62 @@ def writing(path, what: str = "output"):
                           "nothing in the output folder was changed") from None
 
 
-def _reason(exc) -> str:
-    text = str(exc) or type(exc).__name__
+def _reason(exc, hint: bool = True) -> str:
+    text = (str(exc) or type(exc).__name__).replace(" See previous exception for details.", "")
     if isinstance(exc, OSError) and exc.errno is not None:
         text = exc.strerror or text
-    return text + "; the disk may be full, a file-size limit reached or the device failing"
+    return text + ("; the disk may be full, a file-size limit reached or the device failing" if hint else "")
+
+
+@contextmanager
+def _quiet_gdal():
+    """Reading a damaged file makes GDAL log a warning per tag; the error raised says enough."""
+    logger = logging.getLogger("rasterio._env")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            yield
+    finally:
+        logger.setLevel(level)
 
 
 def verify_geotiff_readable(path):
     """Read back a GeoTIFF's header and sample tiles of every level (no expectations on content)."""
     try:
-        with rasterio.open(path) as ds:
+        with _quiet_gdal(), rasterio.open(path) as ds:
             width, height, dtype = ds.width, ds.height, ds.dtypes[0]
     except WRITE_ERRORS as exc:
-        raise OutputError(f"'{Path(path).name}' cannot be read as a GeoTIFF ({_reason(exc)})") from None
-    verify_geotiff(path, width=width, height=height, dtype=dtype)
+        raise OutputError(f"'{Path(path).name}' cannot be read as a GeoTIFF ({_reason(exc, False)})") from None
+    verify_geotiff(path, width=width, height=height, dtype=dtype, written=False)
 
 
-def verify_geotiff(path, *, width: int, height: int, dtype: str, run_id: str | None = None):
-    """Read back a written GeoTIFF: header, shape, dtype, ``run_id`` tag and sample tiles of each level."""
+def verify_geotiff(path, *, width: int, height: int, dtype: str, run_id: str | None = None, written=True):
+    """Read back a written GeoTIFF: header, shape, dtype, ``run_id`` tag and sample tiles of each level.
+
+    ``written`` False: the file is an input (another run's output) and the message says so.
+    """
     path = Path(path)
+    what = "written file" if written else "file"
     try:
-        with rasterio.open(path) as ds:
+        with _quiet_gdal(), rasterio.open(path) as ds:
             if (ds.width, ds.height, ds.count, ds.dtypes[0]) != (width, height, 1, dtype):
-                raise OutputError(f"written file '{path.name}' is {ds.width}x{ds.height}x{ds.count} "
+                raise OutputError(f"{what} '{path.name}' is {ds.width}x{ds.height}x{ds.count} "
                                   f"{ds.dtypes[0]}, expected {width}x{height}x1 {dtype}")
             if run_id is not None and ds.tags().get("run_id") != run_id:
-                raise OutputError(f"written file '{path.name}' does not carry run_id {run_id}")
+                raise OutputError(f"{what} '{path.name}' does not carry run_id {run_id}")
             n_overviews = len(ds.overviews(1))
             _read_corner_tiles(ds)
         for level in range(n_overviews):
-            with rasterio.open(path, overview_level=level) as ov:
+            with _quiet_gdal(), rasterio.open(path, overview_level=level) as ov:
                 _read_corner_tiles(ov)
     except OutputError:
         raise
     except WRITE_ERRORS as exc:
-        raise OutputError(f"written file '{path.name}' cannot be read back ({_reason(exc)})") from None
+        if written:
+            raise OutputError(f"written file '{path.name}' cannot be read back ({_reason(exc)})") from None
+        raise OutputError(f"file '{path.name}' is damaged or incomplete ({_reason(exc, False)})") from None
 
 
 def _read_corner_tiles(ds):
