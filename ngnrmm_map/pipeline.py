@@ -150,7 +150,8 @@ def _check_ranges(extents, arrays, paths, block_info=None):
         r, c = (int(v) for v in np.argwhere(bad)[0])
         loc = ((block_info or {}).get(0) or {}).get("array-location")
         r0, c0 = (loc[0][0], loc[1][0]) if loc else (0, 0)
-        raise InputError(f"{problem}: {int(bad.sum())} cells in a chunk, the first at row {r0 + r}, "
+        n = int(bad.sum())
+        raise InputError(f"{problem}: {n} {'cell' if n == 1 else 'cells'} in a chunk, the first at row {r0 + r}, "
                          f"column {c0 + c} ({np.asarray(a)[r, c]:.6g})", path=paths[layer], layer=layer)
 
 
@@ -348,7 +349,7 @@ def estimate_output_bytes(grid: Grid, specs) -> int:
 
 def check_free_space(folder: Path, need: int):
     """Raise OutputError if the file system of ``folder`` has less than ``need`` bytes free."""
-    free = shutil.disk_usage(folder).free
+    free = shutil.disk_usage(folder if folder.exists() else folder.parent).free
     if free < need:
         raise OutputError(f"output folder '{folder}': the run needs up to {need / 2**20:.1f} MiB and the disk has "
                           f"{free / 2**20:.1f} MiB free; free space or choose another output folder")
@@ -393,7 +394,7 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
     inputs += [run.path, run.vehicle_path, run.database_path, run.model_config_path]
 
     with ResultFolder(out_dir, known=RUN_FILES, overwrite=overwrite, inputs=inputs, what="run") as folder:
-        check_free_space(folder.stage, estimate_output_bytes(grid, specs))
+        check_free_space(folder.path, estimate_output_bytes(grid, specs))
         timings["setup_s"] = time.perf_counter() - t0
         stack = da.map_blocks(
             _io_block if io_only else _model_block, layers["uscs"], layers["moisture"], layers["density"],

@@ -374,7 +374,7 @@ def test_non_finite_cell_is_an_error(tmp_path, value):
     write_raster(cfg.parent / "temperature_c.tif", a)
     r = run_cli("run", cfg, "--out", tmp_path / "o", "--quiet")
     assert r.exit_code == 2, r.output
-    assert "temperature" in r.output and "non-finite" in r.output and "1 cells" in r.output
+    assert "temperature" in r.output and "non-finite" in r.output and "1 cell in a chunk" in r.output
     assert "row 10, column 20" in r.output
     assert not (tmp_path / "o").exists()
 
