@@ -165,6 +165,12 @@ def _num(df, col, default=np.nan):
     return np.where(np.isnan(v), default, v)
 
 
+def _columns(df, k=12):
+    """The first ``k`` column names, for messages."""
+    names = [str(c) for c in df.columns]
+    return ", ".join(names[:k]) + (" ..." if len(names) > k else "")
+
+
 def _has(df, cols):
     return all(c in df.columns for c in cols)
 
@@ -225,7 +231,8 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
             missing = [c for c in SOIL_PARAM_COLUMNS if c not in df.columns]
             raise InputError(f"{_at(need_db)}: no soil: give 'uscs' with 'moisture_pct' and "
                              f"'dry_density_g_cm3', or all of {', '.join(SOIL_PARAM_COLUMNS)}"
-                             + (f" (missing: {', '.join(missing)})" if missing else ""), path=source, layer="soil")
+                             + (f" (missing: {', '.join(missing)}; the table has: {_columns(df)})" if missing else ""),
+                             path=source, layer="soil")
         for col in ("moisture_pct", "dry_density_g_cm3"):
             if col not in df.columns:
                 raise InputError(f"column '{col}' is needed with 'uscs'", path=source, layer="soil")
@@ -252,7 +259,8 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
     if wheel_rows.any():
         if not _has(df, WHEEL_COLUMNS):
             raise InputError(f"{_at(wheel_rows)}: no running gear: give 'vehicle' or all of "
-                             f"{', '.join(WHEEL_COLUMNS)}", path=source, layer="running gear")
+                             f"{', '.join(WHEEL_COLUMNS)} (the table has: {_columns(df)})", path=source,
+                             layer="running gear")
         _require(df, wheel_rows, WHEEL_COLUMNS, source, "for the running gear (or give a 'vehicle')")
         defl, radius = _num(df, "tire_deflection_m", 0.0), _num(df, "wheel_radius_m")
         bad = wheel_rows & (defl >= radius)

@@ -464,3 +464,16 @@ def test_identify_broken_vehicle(tmp_path):
         r = _run("identify", EXAMPLES / "vehicle_runs.csv", "--vehicle", name, "--json", j)
         _error(r, str(name), words)
     assert not j.exists()
+
+
+def test_identify_gear_columns_use_the_shared_ranges(tmp_path):
+    runs = pd.read_csv(EXAMPLES / "vehicle_runs.csv")
+    j = tmp_path / "o.json"
+    for col, value in (("n_axles", 1.5), ("wheel_radius_m", 50.0), ("tire_deflection_m", -0.01)):
+        src = tmp_path / "runs.csv"
+        runs.assign(**{col: value}).to_csv(src, index=False)
+        r = _run("identify", src, "--vehicle", "light_utility_4x4", "--json", j)
+        _error(r, "runs.csv", f"'{col}'", "outside the physical range", BY_COLUMN[col].text())
+    assert not j.exists()
+    runs.assign(n_axles=2, wheel_radius_m=0.4).to_csv(src, index=False)
+    assert _run("identify", src, "--vehicle", "light_utility_4x4", "--json", j).exit_code == 0

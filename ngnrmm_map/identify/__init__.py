@@ -28,6 +28,7 @@ import pandas as pd
 from ..codes import CLASS_INDEX, USCS_CLASSES, canonical_class
 from ..atomic import write_csv_atomic, write_json_atomic
 from ..errors import DatabaseError, InputError
+from ..ranges import BY_COLUMN
 from ..soil.database import REQUIRED_COLUMNS, SoilDatabase
 from ..soil.state import degree_of_saturation
 from ..table import default_config_path, numeric_column, read_table
@@ -305,7 +306,7 @@ SUMMARY_COLUMNS = ("mr_coef_mean", "mr_coef_std", "rut_depth_mean_m")
 
 def _num_col(df, col, source):
     try:
-        return numeric_column(df, col, source, empty_hint="if not given")
+        return numeric_column(df, col, source, BY_COLUMN.get(col), empty_hint="if not given")
     except InputError as exc:
         raise FitError.from_input_error(exc) from None
 
