@@ -226,6 +226,7 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
                          f"no {', '.join(empty)}): give all of {', '.join(SOIL_PARAM_COLUMNS)}, or none and 'uscs'",
                          path=source, layer="soil")
     need_db = ~explicit_soil
+    classes = np.zeros(n, np.int64)            # USCS codes; 0 = nodata where the soil is explicit
     if need_db.any():
         if "uscs" not in df.columns:
             missing = [c for c in SOIL_PARAM_COLUMNS if c not in df.columns]
@@ -240,9 +241,8 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
                  "for soil by USCS class (or give the explicit soil parameters)")
         if db is None:
             raise ConfigError("a soil database is needed for rows given by 'uscs'")
-        gs = np.full(n, np.nan)        # non-soil classes have no Gs and are not checked
-        gs[need_db] = db.class_constants(_class_codes(df["uscs"][need_db], source, np.flatnonzero(need_db)))[
-            "specific_gravity"]
+        classes[need_db] = _class_codes(df["uscs"][need_db], source, np.flatnonzero(need_db))
+        gs = db.class_constants(classes)["specific_gravity"]      # NaN for non-soil classes: not checked
         rho = _num(df, "dry_density_g_cm3")
         bad = need_db & (rho >= gs)
         if bad.any():
@@ -309,9 +309,7 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
                                           _num(sub, "soil_c_kPa"), _num(sub, "soil_phi_deg"), _num(sub, "soil_K_m"),
                                           width, pmax_kPa=_num(sub, "soil_pmax_kPa"))
         if (~ex).any():
-            cls = np.zeros(len(sub), np.int64)          # 0 = nodata where the soil is explicit
-            cls[~ex] = _class_codes(sub["uscs"][~ex], source, np.flatnonzero(rows)[~ex])
-            soil_d = soil_from_database(db, cls, _num(sub, "moisture_pct"), _num(sub, "dry_density_g_cm3"),
+            soil_d = soil_from_database(db, classes[rows], _num(sub, "moisture_pct"), _num(sub, "dry_density_g_cm3"),
                                         _num(sub, "temperature_C", 20.0), _num(sub, "layer_depth_m", np.inf),
                                         width, gear.lug_fraction, options)
         soil = soil_e if soil_d is None else soil_d if soil_e is None else _merge(ex, soil_e, soil_d)
