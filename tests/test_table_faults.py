@@ -477,3 +477,9 @@ def test_identify_gear_columns_use_the_shared_ranges(tmp_path):
     assert not j.exists()
     runs.assign(n_axles=2, wheel_radius_m=0.4).to_csv(src, index=False)
     assert _run("identify", src, "--vehicle", "light_utility_4x4", "--json", j).exit_code == 0
+
+
+def test_validate_refuses_a_quantity_the_model_does_not_predict(tmp_path, measured):
+    r, j, rep = _validate(tmp_path, measured.assign(speed_kph=10.0))     # single wheels: no speed
+    _error(r, "'speed_kph'", "predicts this quantity at 0 of the 40 measured rows")
+    _nothing_written(j, rep)

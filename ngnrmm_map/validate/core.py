@@ -338,6 +338,11 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
     baseline, prep = setup.predict(all_rows, [])
     for q in quantities:
         ok = np.isfinite(measured[q]) & np.isfinite(baseline[q])
+        if ok.sum() < MIN_ROWS:
+            raise InputError(f"the model predicts this quantity at {int(ok.sum())} of the "
+                             f"{int(np.isfinite(measured[q]).sum())} measured rows, fewer than the {MIN_ROWS} validate "
+                             "needs (speed, power-limited slope and GO need a vehicle: a single wheel has no "
+                             "powertrain)", path=source, layer=q)
         rm = float(np.sqrt(np.mean((baseline[q][ok] - measured[q][ok]) ** 2))) if ok.any() else 1.0
         sd = float(np.nanstd(measured[q])) or 1.0
         setup.scales[q] = max(rm, 1e-3 * sd, 1e-12)
