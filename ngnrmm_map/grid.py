@@ -195,8 +195,9 @@ def _layer_path(run, name):
 def utm_grid(path, layer: str, resolution=None, max_cells: float = DEFAULT_MAX_CELLS) -> Grid:
     """The grid in the UTM zone of a raster's centre covering its footprint.
 
-    The resolution is the raster's, in metres on the ground (GDAL's suggested warp output),
-    unless given. The origin is snapped to a multiple of the resolution.
+    The bounds are the raster's footprint transformed to the zone (densified edges), the
+    resolution the raster's in metres on the ground (GDAL's suggested warp output) unless given;
+    a raster already in that zone keeps its own grid.
     """
     from rasterio.warp import calculate_default_transform, transform_bounds
 
@@ -218,10 +219,7 @@ def utm_grid(path, layer: str, resolution=None, max_cells: float = DEFAULT_MAX_C
         raise GridError(f"layer '{layer}', file '{path}': its footprint cannot be transformed to UTM ({exc})") from None
     if not all(math.isfinite(v) for v in b):
         raise GridError(f"layer '{layer}', file '{path}': its footprint cannot be transformed to {crs.to_string()}")
-    r = float(resolution)
-    x0, y0 = math.floor(b[0] / r) * r, math.floor(b[1] / r) * r
-    x1, y1 = math.ceil(b[2] / r) * r, math.ceil(b[3] / r) * r
-    return Grid.from_bounds(crs, r, (x0, y0, x1, y1), max_cells=max_cells)
+    return Grid.from_bounds(crs, float(resolution), b, max_cells=max_cells)
 
 
 def target_grid(run) -> Grid:
