@@ -160,18 +160,23 @@ class Grid:
         ks = [k if math.isfinite(k) else math.inf for k in ks]
         return max(abs(k - 1) for k in ks), (min(ks), max(ks))
 
-    def check_scale(self, limit: float = MAX_SCALE_ERROR):
+    def check_scale(self, limit: float = MAX_SCALE_ERROR, hint=None):
+        """Raise GridError if the CRS's scale error over the grid exceeds ``limit``."""
         r = self.scale_error()
         if r is None:
             return
         err, (kmin, kmax) = r
         if err > limit:
-            what = ("is undefined over part of the theatre" if not math.isfinite(err) else
-                    f"reaches {100 * err:.1f} % over the theatre (scale factor {kmin:.4f} to {kmax:.4f})")
-            raise GridError(
-                f"the target grid CRS ({self.crs.to_string()}) distorts distances: its scale error {what}, "
-                f"more than {100 * limit:g} %, so slopes would be off by as much. Use grid: {{crs: utm}} "
-                "(the UTM zone of the theatre), or a projected CRS local to the theatre")
+            hint = hint or ("Use grid: {crs: utm} (the UTM zone of the theatre), or a projected CRS "
+                            "local to the theatre")
+            if not math.isfinite(err):
+                what = "is undefined over part of the theatre"
+            else:
+                slope_err = max(abs(1 / kmin - 1), abs(1 / kmax - 1))
+                what = (f"reaches {100 * err:.1f} % over the theatre (scale factor {kmin:.4f} to {kmax:.4f}), "
+                        f"more than {100 * limit:g} %: slopes would be off by up to {100 * slope_err:.1f} %")
+            raise GridError(f"the target grid CRS ({self.crs.to_string()}) distorts distances: its scale "
+                            f"error {what}. {hint}")
 
 
 def utm_crs(lon: float, lat: float) -> CRS:
@@ -231,14 +236,17 @@ def target_grid(run) -> Grid:
     """
     g = run.config.grid
     max_cells = float(getattr(run.config, "max_cells", DEFAULT_MAX_CELLS))
+    hint = None
     if g.crs is not None and g.crs.strip().lower() == "utm":
         name = g.like or "dem"
         grid = utm_grid(_layer_path(run, name), name, g.resolution, max_cells)
+        hint = (f"The theatre is too wide for one UTM zone ({grid.crs.to_string()}, the zone of its centre): "
+                "split it into tiles, or use a projected CRS centred on it")
     elif g.like is not None:
         grid = Grid.from_raster(_layer_path(run, g.like), layer=g.like)
     else:
         grid = Grid.from_bounds(g.crs, g.resolution, g.bounds, max_cells=max_cells)
     grid.check_projected()
     grid.check_size(max_cells)
-    grid.check_scale()
+    grid.check_scale(hint=hint)
     return grid

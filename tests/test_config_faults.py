@@ -90,7 +90,7 @@ def test_web_mercator_grid_refused_and_utm_grid_gives_true_slopes(tmp_path):
 
     r = _run("run", cfg, "--out", tmp_path / "o1", "--quiet")
     first = _refused(r, "EPSG:3857", "grid: {crs: utm}")
-    assert "scale error reaches 24." in first and "%" in first
+    assert "scale error reaches 24.8 %" in first and "slopes would be off by up to 19.9 %" in first
     assert not (tmp_path / "o1" / "go_nogo.tif").exists()
 
     _edit(cfg, grid={"crs": "utm"})
@@ -116,6 +116,18 @@ def test_utm_grid_keeps_a_utm_layer_grid_or_takes_a_resolution(tmp_path):
     assert r.exit_code == 0, r.output
     with rasterio.open(tmp_path / "o2" / "go_nogo.tif") as ds:
         assert ds.crs.to_epsg() == 32616 and ds.res == (60.0, 60.0) and ds.shape == (H // 2, W // 2)
+
+
+def test_utm_grid_refused_for_a_theatre_wider_than_a_zone(tmp_path):
+    cfg = make_theatre(tmp_path / "t")
+    dem = np.full((10, 30), 300.0, np.float32)      # 1-degree cells from 100 W to 70 W
+    write_raster(tmp_path / "t" / "wide_dem.tif", dem, crs="EPSG:4326", transform=Affine(1.0, 0, -100.0, 0, -1.0, 41.0))
+    d = yaml.safe_load(cfg.read_text())
+    d["inputs"]["dem"] = "wide_dem.tif"
+    d["grid"] = {"crs": "utm"}
+    cfg.write_text(yaml.safe_dump(d))
+    _refused(_run("run", cfg, "--out", tmp_path / "o", "--quiet"), "EPSG:32616", "scale error",
+             "too wide for one UTM zone", "split it into tiles")
 
 
 def test_utm_crs_south_and_zone():
@@ -417,4 +429,4 @@ def test_vector_soil_run_without_georeferencing_warnings(tmp_path):
         warnings.warn_explicit("no geotransform", NotGeoreferencedWarning, "features.py", 1, module="rasterio.features")
         warnings.warn_explicit("no geotransform", NotGeoreferencedWarning, "x.py", 1, module="ngnrmm_map.x")
     geo = [w for w in seen if issubclass(w.category, NotGeoreferencedWarning)]
-    assert [w.filename for w in geo] == ["x.py"]
+    assert [w.filename for w in geo] == ["x.py"], [(w.filename, w.lineno, str(w.message)) for w in geo]
