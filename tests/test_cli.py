@@ -88,7 +88,7 @@ def test_negative_moisture(theatre):
 def test_density_out_of_range(theatre):
     _replace_values(theatre.parent / "dry_density_g_cm3.tif", lambda a: (a * 2.5).astype(a.dtype))
     r = _run("run", theatre, "--quiet")
-    assert r.exit_code == 2 and "density" in r.output and "0.5" in r.output and "2.8" in r.output
+    assert r.exit_code == 2 and "density" in r.output and "0.05" in r.output and "2.8" in r.output
 
 
 def test_failed_run_keeps_existing_outputs(theatre):

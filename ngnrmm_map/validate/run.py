@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pandas as pd
 import yaml
 
 from ..atomic import check_output, jsonable, write_json_atomic
@@ -13,7 +12,7 @@ from ..errors import InputError
 from ..io.folder import ResultFolder
 from ..io.verify import writing
 from ..soil.database import SoilDatabase
-from ..table import default_config_path
+from ..table import default_config_path, read_table
 from .core import extension_specs, validate_frame
 from .report import write_report
 
@@ -40,7 +39,7 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
     if json_out.resolve() == src.resolve():
         raise InputError("the result JSON would replace the measurements (--json names the input)",
                          path=src, layer="measurements")
-    folder = ResultFolder(report_dir, known=REPORT_FILES, overwrite=overwrite, inputs=[src, model_config],
+    folder = ResultFolder(report_dir, known=REPORT_FILES, overwrite=overwrite, inputs=[src, model_config, database],
                           what="report")
     with folder:
         result, plot, step_results, plots, all_ext, base_options = _analyse(
@@ -76,10 +75,7 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
 
 def _analyse(src, database, vehicles_dir, model_config, steps, **kw):
     """The validate steps on the measurements of ``src`` (no files written)."""
-    try:
-        df = pd.read_csv(src)
-    except Exception as exc:  # noqa: BLE001
-        raise InputError(f"cannot be read as CSV ({exc})", path=src, layer="measurements") from None
+    df = read_table(src, "measurements")
     options = load_model_options(model_config) if model_config else ModelOptions()
     db = None
     if "uscs" in df.columns:
