@@ -430,3 +430,18 @@ def test_vector_soil_run_without_georeferencing_warnings(tmp_path):
         warnings.warn_explicit("no geotransform", NotGeoreferencedWarning, "x.py", 1, module="ngnrmm_map.x")
     geo = [w for w in seen if issubclass(w.category, NotGeoreferencedWarning)]
     assert [w.filename for w in geo] == ["x.py"], [(w.filename, w.lineno, str(w.message)) for w in geo]
+
+
+@pytest.mark.parametrize("uscs, line", [
+    ({"path": "x.gpkg", "fieldd": "USCS"}, "  inputs.uscs.fieldd: unknown key (valid keys: codes, field, layer, path)"),
+    ({"path": "x.tif", "codes": {1: "XX"}}, "  inputs.uscs.codes: code 1: unknown class 'XX' (known: GW,"),
+    (5, "  inputs.uscs: Input should be a valid string, or a valid dictionary or instance of VectorClasses"),
+])
+def test_union_fields_report_the_alternative_that_fits(tmp_path, uscs, line):
+    cfg = make_theatre(tmp_path / "t")
+    d = yaml.safe_load(cfg.read_text())
+    d["inputs"]["uscs"] = uscs
+    cfg.write_text(yaml.safe_dump(d))
+    r = _run("run", cfg, "--out", tmp_path / "o", "--quiet")
+    _refused(r, line)
+    assert len(r.stderr.strip().splitlines()) == 2, r.stderr
