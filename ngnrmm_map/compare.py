@@ -35,7 +35,8 @@ from .errors import InputError, OutputError
 from .grid import target_grid
 from .io.folder import ResultFolder, read_manifest
 from .io.verify import verify_geotiff, verify_geotiff_readable, verify_png, writing
-from .pipeline import FLOAT_NODATA, OutputSpec, _to_cog, build_inputs
+from .io.writers import FLOAT_NODATA, OutputSpec, to_cog
+from .pipeline import build_inputs
 from .terrain import grade_layer
 
 #: Agreement codes of ``go_agreement.tif``.
@@ -223,7 +224,7 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
                 ds.update_tags(1, units=spec.units)
         for stage, spec in (("stage-agree.tif", OUTPUTS[0]), ("stage-diff.tif", OUTPUTS[1])):
             with writing(tmp / spec.name):
-                _to_cog(tmp / stage, tmp / spec.name, spec, grid)
+                to_cog(tmp / stage, tmp / spec.name, spec, grid)
                 (tmp / stage).unlink()
             verify_geotiff(tmp / spec.name, width=width, height=height, dtype=spec.dtype, run_id=folder.run_id)
 

@@ -199,13 +199,6 @@ def soil_from_parameters(n, kc_kN_m_n1, kphi_kN_m_n2, c_kPa, phi_deg, K_m, width
 
 
 # --------------------------------------------------------------------------- mobility
-OUTPUT_FIELDS = (
-    "sinkage_m", "motion_resistance_coef", "traction_coef", "dp_coef", "drawbar_pull_N",
-    "max_slope_traction_pct", "max_slope_power_pct", "operating_slip", "speed_kph", "go",
-    "limiting_factor",
-)
-
-
 def evaluate_cells(soil: SoilCells, gear: Gear, grade, slip=None, extensions=(), covariates=None,
                    backend: str = "numba") -> dict:
     """Evaluate the reduced-order model per cell.

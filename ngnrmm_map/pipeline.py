@@ -8,29 +8,38 @@ from __future__ import annotations
 
 import json
 import logging
-import platform
-import shutil
 import sys
 import threading
 import time
 import warnings
 from contextlib import nullcontext
-from dataclasses import dataclass
 from pathlib import Path
 
 import dask
 import dask.array as da
 import numpy as np
 import rasterio
-from rasterio.shutil import copy as rio_copy
 
 from . import __version__, codes
+from . import manifest as run_manifest
 from .config import ResolvedRun
-from .errors import InputError, OutputError
+from .errors import InputError
 from .grid import Grid, target_grid
 from .io.folder import ResultFolder, checkpoint
 from .io.verify import verify_geotiff, verify_png, writing
+from .io.writers import (
+    FLOAT_NODATA,
+    OutputSpec,
+    StackSink,
+    WindowWriter,
+    blocksize,
+    cast_for,
+    check_free_space,
+    estimate_output_bytes,
+    to_cog,
+)
 from .kernel import MAP_FIELDS, run_map_kernel
+from .manifest import Stats
 from .model import Gear, evaluate_cells, soil_from_database
 from .ranges import BY_LAYER
 from .scheduler import check_scheduler, client_for, is_distributed
@@ -45,25 +54,11 @@ from .terrain import (
 
 log = logging.getLogger(__name__)
 
-FLOAT_NODATA = -9999.0
 
-#: Per-chunk model outputs, in the order of the stacked block array.
+#: Per-chunk model outputs, in the order of the stacked block array (the map kernel's rows).
 BLOCK_FIELDS = MAP_FIELDS
 
 ST, CI = "simple_terramechanics", "cone_index"
-
-
-@dataclass(frozen=True)
-class OutputSpec:
-    name: str
-    field: str
-    dtype: str
-    nodata: float
-    description: str
-    units: str
-    resampling: str
-    intermediate: bool = False
-    models: tuple = (ST, CI)           # the soil models that write this output
 
 
 OUTPUTS = (
@@ -215,52 +210,6 @@ def _ci_block(cls, w, rho, temp, grade, *, db, gear, options, vehicle):
 
 
 # --------------------------------------------------------------------------- writing
-class _WindowWriter:
-    """A dask ``store`` target writing windows into an open GeoTIFF under a shared lock."""
-
-    def __init__(self, dataset, lock, cast):
-        self.ds = dataset
-        self.lock = lock
-        self.cast = cast
-        self.dtype = np.dtype(dataset.dtypes[0])
-        self.shape = (dataset.height, dataset.width)
-        self.ndim = 2
-
-    def __setitem__(self, key, value):
-        rows, cols = key
-        win = rasterio.windows.Window(cols.start, rows.start, cols.stop - cols.start, rows.stop - rows.start)
-        data = self.cast(value)
-        with self.lock:
-            self.ds.write(data, 1, window=win)
-
-
-class _StackSink:
-    """A dask ``store`` target for the stacked chunk: writes each output and accumulates stats."""
-
-    def __init__(self, field_targets, idx, acc, lock, shape):
-        self.field_targets, self.idx, self.acc, self.lock = field_targets, idx, acc, lock
-        self.shape = shape
-        self.ndim = 3
-        self.dtype = np.dtype("float32")
-
-    def __setitem__(self, key, value):
-        _, rows, cols = key
-        for field, target in self.field_targets:
-            target[(rows, cols)] = value[self.idx[field]]
-        with self.lock:
-            self.acc.add(value)
-
-
-def _cast_for(spec: OutputSpec):
-    if spec.dtype == "uint8":
-        def cast(v):
-            return np.where(np.isfinite(v), v, spec.nodata).astype(np.uint8)
-    else:
-        def cast(v):
-            return np.where(np.isfinite(v), v, spec.nodata).astype(np.float32)
-    return cast
-
-
 def _tags(spec: OutputSpec, run: ResolvedRun):
     t = {"units": spec.units, "model": run.model.name, "vehicle": run.vehicle.name,
          "software": f"ngnrmm-map {__version__}", "run_name": run.config.name}
@@ -272,24 +221,6 @@ def _tags(spec: OutputSpec, run: ResolvedRun):
     if spec.field in ("go", "go_50_passes"):
         t["code_table"] = json.dumps({1: "GO", 0: "NOGO", 255: "nodata"})
     return t
-
-
-def _blocksize(chunks):
-    for b in (512, 256, 128, 64, 32, 16):
-        if chunks % b == 0:
-            return b
-    return 256
-
-
-def _to_cog(tmp_tif: Path, dst: Path, spec: OutputSpec, grid: Grid):
-    # 256-px tiles for small theatres so that they still get an overview level
-    block = 256 if max(grid.shape) <= 4096 else 512
-    # a small block cache: the copy streams tile by tile, and a large cache only lets the
-    # overview pass hold more of the full-resolution raster
-    with rasterio.Env(GDAL_CACHEMAX=COG_CACHE_MB * 2**20):
-        rio_copy(str(tmp_tif), str(dst), driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=block,
-                 OVERVIEWS="AUTO", RESAMPLING=spec.resampling, OVERVIEW_RESAMPLING=spec.resampling,
-                 BIGTIFF="IF_SAFER", NUM_THREADS="ALL_CPUS")
 
 
 # --------------------------------------------------------------------------- the run
@@ -340,25 +271,9 @@ def output_names(specs, quicklook: bool) -> list:
     return [s.name for s in specs] + (["quicklook.png"] if quicklook else []) + ["manifest.json"]
 
 
-def estimate_output_bytes(grid: Grid, specs) -> int:
-    """An upper bound of the disk space a run needs [bytes]: uncompressed COGs with overviews
-    (a third more), plus the largest staged file beside them while it is converted."""
-    sizes = [grid.width * grid.height * np.dtype(s.dtype).itemsize for s in specs]
-    return int(sum(sizes) * 4 / 3 + max(sizes, default=0)) + 2**20
-
-
-def check_free_space(folder: Path, need: int):
-    """Raise OutputError if the file system of ``folder`` has less than ``need`` bytes free."""
-    free = shutil.disk_usage(folder if folder.exists() else folder.parent).free
-    if free < need:
-        raise OutputError(f"output folder '{folder}': the run needs up to {need / 2**20:.1f} MiB and the disk has "
-                          f"{free / 2**20:.1f} MiB free; free space or choose another output folder")
-
-
 #: GDAL block cache for a run [MB]: GDAL's default (5 % of RAM) lets dirty output blocks pile up
 #: with the theatre's size; a fixed cache keeps memory bounded by chunks.
 GDAL_CACHE_MB = 256
-COG_CACHE_MB = 64
 
 
 def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, progress=True,
@@ -401,11 +316,11 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
             layers["temperature"], layers["layer_depth"], grade, db=db, gear=gear, options=model_opts, paths=paths,
             vehicle=run.vehicle, dtype=np.float32, new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
         stats = _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progress, timings)
-        summary = _summary(stats)
+        summary = run_manifest.summary(stats)
         if skipped_ext:
             summary["skipped_extensions"] = skipped_ext
         if run.model.name == CI:
-            summary.update(_ci_summary(run, stats))
+            summary.update(run_manifest.ci_summary(run, stats))
         tmp_dir = folder.stage
         if run.config.outputs.quicklook:
             t3 = time.perf_counter()
@@ -417,7 +332,7 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
             verify_png(png)
             timings["quicklook_s"] = time.perf_counter() - t3
         timings["total_s"] = time.perf_counter() - t0
-        manifest = _manifest(run, grid, paths, chunks, specs, summary, timings, scheduler)
+        manifest = run_manifest.manifest(run, grid, paths, chunks, specs, summary, timings, scheduler)
         manifest = {"run_id": folder.run_id, **manifest}
         with writing(tmp_dir / "manifest.json"):
             folder.commit(names, manifest)
@@ -430,7 +345,7 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
     idx = {f: i for i, f in enumerate(BLOCK_FIELDS)}
     lock = threading.Lock()
     datasets, targets = [], []
-    bs = _blocksize(chunks)
+    bs = blocksize(chunks)
     try:
         for spec in specs:
             prof = dict(driver="GTiff", width=grid.width, height=grid.height, count=1, dtype=spec.dtype,
@@ -443,7 +358,7 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
                 ds.set_band_description(1, spec.description)
                 ds.update_tags(**_tags(spec, run), run_id=folder.run_id)
                 ds.update_tags(1, units=spec.units)
-            targets.append(_WindowWriter(ds, lock, _cast_for(spec)))
+            targets.append(WindowWriter(ds, lock, cast_for(spec)))
         # One store target takes each chunk's whole stack: it writes every output window and adds
         # the chunk to the summary, so a chunk is released as soon as it is written (no
         # reductions in the graph holding chunks back).
@@ -454,8 +369,8 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
             if is_distributed(scheduler):
                 stats = _compute_distributed(stack, idx, field_targets, scheduler, progress, ci)
             else:
-                acc = _Stats(idx, ci)
-                sink = _StackSink(field_targets, idx, acc, lock, stack.shape)
+                acc = Stats(idx, ci)
+                sink = StackSink(field_targets, idx, acc, lock, stack.shape)
                 stored = da.store(stack, sink, lock=False, compute=False)
                 bar = _progress_bar() if progress else nullcontext()
                 with bar, dask.config.set(scheduler=scheduler), np.errstate(all="ignore"):
@@ -474,51 +389,12 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
     for spec in specs:
         stage, dst = tmp_dir / ("stage-" + spec.name), tmp_dir / spec.name
         with writing(dst):
-            _to_cog(stage, dst, spec, grid)
+            to_cog(stage, dst, spec, grid)
             stage.unlink()
         verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=folder.run_id)
         checkpoint("cog:" + spec.name)
     timings["cog_s"] = time.perf_counter() - t2
     return stats
-
-
-class _Stats:
-    """The run summary accumulated block by block (the distributed path's twin of stats_graph)."""
-
-    def __init__(self, idx, ci):
-        self.idx, self.ci = idx, ci
-        self.valid = self.go = self.dbx = self.pzx = self.go50 = 0
-        self.smg_sum = 0.0
-        self.smg_min, self.smg_max = np.inf, -np.inf
-        self.counts = np.zeros(256, np.int64)
-
-    def add(self, b):
-        go, smg, lf = b[self.idx["go"]], b[self.idx["speed_kph"]], b[self.idx["limiting_factor"]]
-        fin = np.isfinite(go)
-        g = go == 1
-        self.valid += int(fin.sum())
-        self.go += int(g.sum())
-        if g.any():
-            self.smg_sum += float(smg[g].sum())
-            self.smg_min = min(self.smg_min, float(smg[g].min()))
-        f = np.isfinite(smg)
-        if f.any():
-            self.smg_max = max(self.smg_max, float(smg[f].max()))
-        self.counts += np.bincount(np.where(fin, lf, 0).astype(np.int64).ravel(), minlength=256)[:256]
-        self.dbx += int((b[self.idx["db_extrapolated"]] == 1).sum())
-        self.pzx += int((b[self.idx["pz_extrapolated"]] == 1).sum())
-        if self.ci:
-            self.go50 += int((b[self.idx["go_50_passes"]] == 1).sum())
-
-    def result(self):
-        out = {"valid_cells": self.valid, "go_cells": self.go,
-               "smg_min_go": self.smg_min if self.go else np.nan,
-               "smg_max": self.smg_max if np.isfinite(self.smg_max) else np.nan,
-               "smg_mean_go": self.smg_sum / self.go if self.go else np.nan,
-               "limiting_counts": self.counts, "db_extrapolated_cells": self.dbx, "pz_extrapolated_cells": self.pzx}
-        if self.ci:
-            out["go_50_cells"] = self.go50
-        return out
 
 
 def _compute_distributed(stack, idx, targets, scheduler, progress, ci):
@@ -538,7 +414,7 @@ def _compute_distributed(stack, idx, targets, scheduler, progress, ci):
         keys = [(i, j) for i in range(blocks.shape[1]) for j in range(blocks.shape[2])]
         futures = client.compute([blocks[0, i, j] for i, j in keys])
         where = {f.key: k for f, k in zip(futures, keys)}
-        acc = _Stats(idx, ci)
+        acc = Stats(idx, ci)
         done = 0
         for fut, block in as_completed(futures, with_results=True):
             i, j = where[fut.key]
@@ -564,71 +440,4 @@ def _progress_bar():
     return ProgressBar(minimum=1.0, out=sys.stderr)
 
 
-def _summary(stats):
-    valid = int(stats["valid_cells"])
-    go = int(stats["go_cells"])
-    counts = np.asarray(stats["limiting_counts"])
-    return {
-        "valid_cells": valid,
-        "go_cells": go,
-        "go_fraction": go / valid if valid else None,
-        "speed_made_good_kph": {"min_go": _f(stats["smg_min_go"]), "mean_go": _f(stats["smg_mean_go"]),
-                                "max": _f(stats["smg_max"])},
-        "limiting_factor_cells": {codes.LIMITING_FACTORS[k]: int(counts[k]) for k in codes.LIMITING_FACTORS},
-        "database_extrapolated_cells": int(stats["db_extrapolated_cells"]),
-        "pz_beyond_pmax_cells": int(stats["pz_extrapolated_cells"]),
-    }
 
-
-def _ci_summary(run, stats):
-    """Cone-index run: the vehicle's MI, VCI1, VCI50 and the 50-pass GO fraction."""
-    from .cone_index_model import cone_index_vehicle
-
-    p = cone_index_vehicle(run.vehicle)
-    valid = int(stats["valid_cells"])
-    go50 = int(stats["go_50_cells"])
-    return {"cone_index_vehicle": {"mobility_index": round(p.mobility_index, 3), "vci1_psi": round(p.vci1_psi, 3),
-                                   "vci50_psi": round(p.vci50_psi, 3), "deflection_ratio": p.deflection_ratio},
-            "go_50_passes_cells": go50, "go_50_passes_fraction": go50 / valid if valid else None}
-
-
-def _f(x):
-    x = float(x)
-    return None if not np.isfinite(x) else round(x, 4)
-
-
-def _manifest(run, grid, paths, chunks, specs, summary, timings, scheduler):
-    import importlib.metadata as md
-
-    import pyproj
-    import xarray  # noqa: F401 - version only
-
-    def ver(pkg):
-        try:
-            return md.version(pkg)
-        except md.PackageNotFoundError:
-            return None
-
-    inputs = {}
-    for layer, p in paths.items():
-        q = Path(p)
-        inputs[layer] = {"path": p, "bytes": q.stat().st_size if q.exists() else None}
-    inputs["vehicle"] = {"path": str(run.vehicle_path)}
-    inputs["database"] = {"path": str(run.database_path)}
-    return {
-        "software": {"ngnrmm_map": __version__, "python": platform.python_version(),
-                     "numpy": np.__version__, "dask": dask.__version__, "rasterio": rasterio.__version__,
-                     "gdal": rasterio.__gdal_version__, "pyproj": pyproj.__version__, "pandas": ver("pandas")},
-        "run": {"name": run.config.name, "config_file": str(run.path.resolve()), "scheduler": scheduler, "chunks": chunks,
-                "model_config": None if run.model_config_path is None else str(run.model_config_path)},
-        "config": run.config.model_dump(mode="json", by_alias=True),
-        "vehicle": run.vehicle.model_dump(mode="json"),
-        "model": run.model.model_dump(mode="json"),
-        "grid": {"crs": grid.crs.to_string(), "transform": list(grid.transform)[:6], "width": grid.width,
-                 "height": grid.height, "resolution_m": grid.res, "bounds": grid.bounds},
-        "inputs": inputs,
-        "outputs": [s.name for s in specs] + (["quicklook.png"] if run.config.outputs.quicklook else []),
-        "limiting_factor_codes": codes.LIMITING_FACTORS,
-        "summary": summary,
-        "timings_s": {k: round(v, 3) for k, v in timings.items()},
-    }

@@ -179,7 +179,6 @@ def predict_frame(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir
                   options: ModelOptions = ModelOptions(), source="table") -> pd.DataFrame:
     """Predict every row of ``df``; returns ``df`` with the predicted columns appended."""
     if options.name == "cone_index":     # the legacy model: its own columns (rci_psi, vci1_psi, go_50_passes)
-        from .cone_index_model import predict_frame_ci
         return predict_frame_ci(df, vehicles_dir, options, source)
     prepared = prepare_rows(df, db=db, vehicles_dir=vehicles_dir, options=options, source=source)
     results, lf = evaluate_prepared(prepared, options.extensions)
@@ -430,3 +429,50 @@ def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_co
                         options=options, source=str(src))
     write_csv_atomic(out, res, overwrite=True, float_format=None)
     return len(res)
+
+
+# --------------------------------------------------------------------------- the cone-index model's table path
+#: Columns the cone-index model adds in table mode (``predict --model cone_index``).
+CI_COLUMNS = ("rci_psi", "vci1_psi", "go_50_passes")
+
+
+def predict_frame_ci(df, vehicles_dir, options: ModelOptions = ModelOptions(), source="table"):
+    """Table mode of the cone-index model: ``df`` with the predicted columns appended.
+
+    Rows need ``uscs``, ``moisture_pct`` and ``vehicle`` (a YAML name in ``vehicles_dir``: the
+    mobility index needs the whole vehicle); ``temperature_C`` (default 20), ``slope_pct``
+    (default 0) and ``slip`` (default: the design slip) are optional. Written: the columns of
+    :data:`PREDICTED_COLUMNS` (``sinkage_m`` NaN) and :data:`CI_COLUMNS`.
+    """
+    from .cone_index_model import evaluate_cells_ci
+
+    raw, df = df, check_table(df, source)
+    n = len(df)
+    for col in ("uscs", "moisture_pct", "vehicle"):
+        if col not in df.columns:
+            raise InputError(f"column '{col}' is needed by the cone-index model (it rates soil by USCS class and "
+                             "moisture and the vehicle by its mobility index)", path=source, layer=col)
+    _require(df, np.ones(n, bool), ("vehicle", "uscs", "moisture_pct"), source,
+             "by the cone-index model (it rates every row's soil and vehicle)")
+    names = df["vehicle"].astype(str).str.strip().to_numpy()
+    cls = _class_codes(df["uscs"], source)
+    w, temp = _num(df, "moisture_pct"), _num(df, "temperature_C", 20.0)
+    grade, slip = _num(df, "slope_pct", 0.0) / 100.0, _num(df, "slip", np.nan)
+    cols = [c for c in PREDICTED_COLUMNS if c != "limiting_factor"] + list(CI_COLUMNS)
+    results = {c: np.full(n, np.nan) for c in cols}
+    lf = np.full(n, "", dtype=object)
+    for name in sorted(set(names)):
+        rows = names == name
+        vehicle = _vehicle(name, vehicles_dir, source, rows)
+        gear = Gear.from_vehicle(vehicle)
+        s = np.where(np.isfinite(slip[rows]), slip[rows], gear.design_slip)
+        out = evaluate_cells_ci(cls[rows], w[rows], temp[rows], gear, vehicle, grade[rows], options, slip=s)
+        for c in cols:
+            results[c][rows] = out[c]
+        lf[rows] = [codes.LIMITING_FACTORS.get(int(k), "") for k in out["limiting_factor"]]
+    res = raw.copy()
+    for c in PREDICTED_COLUMNS:
+        res[c] = lf if c == "limiting_factor" else results[c]
+    for c in CI_COLUMNS:
+        res[c] = results[c]
+    return res

@@ -176,14 +176,14 @@ def test_truncated_output_is_caught_before_commit(prev, monkeypatch):
     from ngnrmm_map import pipeline
 
     cfg, f, old = prev
-    real = pipeline._to_cog
+    real = pipeline.to_cog
 
     def short(src, dst, spec, grid):
         real(src, dst, spec, grid)
         if spec.name == "speed_made_good_kph.tif":
             with open(dst, "r+b") as fh:
                 fh.truncate(os.path.getsize(dst) * 2 // 3)
-    monkeypatch.setattr(pipeline, "_to_cog", short)
+    monkeypatch.setattr(pipeline, "to_cog", short)
     r = run_cli("run", cfg, "--out", f, "--overwrite", "--quiet")
     assert r.exit_code == 2 and "speed_made_good_kph.tif" in r.output and "read back" in r.output, r.output
     assert one_run(f) == old and temp_entries(f) == []

@@ -1,0 +1,114 @@
+"""Writing rasters: output declarations, chunk windows into staged GeoTIFFs, COG conversion.
+
+A run stages each output as a tiled GeoTIFF whose blocks match the chunks, written window by
+window under one lock (a dask ``store`` target that holds only the open dataset), then converts
+it to a Cloud-Optimized GeoTIFF beside it.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rasterio
+from rasterio.shutil import copy as rio_copy
+
+from ..errors import OutputError
+from ..grid import Grid
+
+FLOAT_NODATA = -9999.0
+#: GDAL block cache of the COG conversion [MB]: the copy streams tile by tile, and a large cache
+#: only lets the overview pass hold more of the full-resolution raster.
+COG_CACHE_MB = 64
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    name: str
+    field: str
+    dtype: str
+    nodata: float
+    description: str
+    units: str
+    resampling: str
+    intermediate: bool = False
+    models: tuple = ("simple_terramechanics", "cone_index")   # the soil models that write this output
+
+
+class WindowWriter:
+    """A dask ``store`` target writing windows into an open GeoTIFF under a shared lock."""
+
+    def __init__(self, dataset, lock, cast):
+        self.ds = dataset
+        self.lock = lock
+        self.cast = cast
+        self.dtype = np.dtype(dataset.dtypes[0])
+        self.shape = (dataset.height, dataset.width)
+        self.ndim = 2
+
+    def __setitem__(self, key, value):
+        rows, cols = key
+        win = rasterio.windows.Window(cols.start, rows.start, cols.stop - cols.start, rows.stop - rows.start)
+        data = self.cast(value)
+        with self.lock:
+            self.ds.write(data, 1, window=win)
+
+
+class StackSink:
+    """A dask ``store`` target for the stacked chunk: writes each output and accumulates stats."""
+
+    def __init__(self, field_targets, idx, acc, lock, shape):
+        self.field_targets, self.idx, self.acc, self.lock = field_targets, idx, acc, lock
+        self.shape = shape
+        self.ndim = 3
+        self.dtype = np.dtype("float32")
+
+    def __setitem__(self, key, value):
+        _, rows, cols = key
+        for field, target in self.field_targets:
+            target[(rows, cols)] = value[self.idx[field]]
+        with self.lock:
+            self.acc.add(value)
+
+
+def cast_for(spec: OutputSpec):
+    if spec.dtype == "uint8":
+        def cast(v):
+            return np.where(np.isfinite(v), v, spec.nodata).astype(np.uint8)
+    else:
+        def cast(v):
+            return np.where(np.isfinite(v), v, spec.nodata).astype(np.float32)
+    return cast
+
+
+def blocksize(chunks):
+    for b in (512, 256, 128, 64, 32, 16):
+        if chunks % b == 0:
+            return b
+    return 256
+
+
+def to_cog(tmp_tif: Path, dst: Path, spec: OutputSpec, grid: Grid):
+    # 256-px tiles for small theatres so that they still get an overview level
+    block = 256 if max(grid.shape) <= 4096 else 512
+    with rasterio.Env(GDAL_CACHEMAX=COG_CACHE_MB * 2**20):
+        rio_copy(str(tmp_tif), str(dst), driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=block,
+                 OVERVIEWS="AUTO", RESAMPLING=spec.resampling, OVERVIEW_RESAMPLING=spec.resampling,
+                 BIGTIFF="IF_SAFER", NUM_THREADS="ALL_CPUS")
+
+
+def estimate_output_bytes(grid: Grid, specs) -> int:
+    """An upper bound of the disk space a run needs [bytes]: uncompressed COGs with overviews
+    (a third more), plus the largest staged file beside them while it is converted."""
+    sizes = [grid.width * grid.height * np.dtype(s.dtype).itemsize for s in specs]
+    return int(sum(sizes) * 4 / 3 + max(sizes, default=0)) + 2**20
+
+
+def check_free_space(folder: Path, need: int):
+    """Raise OutputError if the file system of ``folder`` has less than ``need`` bytes free."""
+    free = shutil.disk_usage(folder if folder.exists() else folder.parent).free
+    if free < need:
+        raise OutputError(f"output folder '{folder}': the run needs up to {need / 2**20:.1f} MiB and the disk has "
+                          f"{free / 2**20:.1f} MiB free; free space or choose another output folder")

@@ -1,0 +1,119 @@
+"""The run's summary (accumulated chunk by chunk) and its manifest."""
+
+from __future__ import annotations
+
+import platform
+from pathlib import Path
+
+import dask
+import numpy as np
+import rasterio
+
+from . import __version__, codes
+
+
+class Stats:
+    """The run summary accumulated block by block (the distributed path's twin of stats_graph)."""
+
+    def __init__(self, idx, ci):
+        self.idx, self.ci = idx, ci
+        self.valid = self.go = self.dbx = self.pzx = self.go50 = 0
+        self.smg_sum = 0.0
+        self.smg_min, self.smg_max = np.inf, -np.inf
+        self.counts = np.zeros(256, np.int64)
+
+    def add(self, b):
+        go, smg, lf = b[self.idx["go"]], b[self.idx["speed_kph"]], b[self.idx["limiting_factor"]]
+        fin = np.isfinite(go)
+        g = go == 1
+        self.valid += int(fin.sum())
+        self.go += int(g.sum())
+        if g.any():
+            self.smg_sum += float(smg[g].sum())
+            self.smg_min = min(self.smg_min, float(smg[g].min()))
+        f = np.isfinite(smg)
+        if f.any():
+            self.smg_max = max(self.smg_max, float(smg[f].max()))
+        self.counts += np.bincount(np.where(fin, lf, 0).astype(np.int64).ravel(), minlength=256)[:256]
+        self.dbx += int((b[self.idx["db_extrapolated"]] == 1).sum())
+        self.pzx += int((b[self.idx["pz_extrapolated"]] == 1).sum())
+        if self.ci:
+            self.go50 += int((b[self.idx["go_50_passes"]] == 1).sum())
+
+    def result(self):
+        out = {"valid_cells": self.valid, "go_cells": self.go,
+               "smg_min_go": self.smg_min if self.go else np.nan,
+               "smg_max": self.smg_max if np.isfinite(self.smg_max) else np.nan,
+               "smg_mean_go": self.smg_sum / self.go if self.go else np.nan,
+               "limiting_counts": self.counts, "db_extrapolated_cells": self.dbx, "pz_extrapolated_cells": self.pzx}
+        if self.ci:
+            out["go_50_cells"] = self.go50
+        return out
+
+
+def summary(stats):
+    valid = int(stats["valid_cells"])
+    go = int(stats["go_cells"])
+    counts = np.asarray(stats["limiting_counts"])
+    return {
+        "valid_cells": valid,
+        "go_cells": go,
+        "go_fraction": go / valid if valid else None,
+        "speed_made_good_kph": {"min_go": fmt(stats["smg_min_go"]), "mean_go": fmt(stats["smg_mean_go"]),
+                                "max": fmt(stats["smg_max"])},
+        "limiting_factor_cells": {codes.LIMITING_FACTORS[k]: int(counts[k]) for k in codes.LIMITING_FACTORS},
+        "database_extrapolated_cells": int(stats["db_extrapolated_cells"]),
+        "pz_beyond_pmax_cells": int(stats["pz_extrapolated_cells"]),
+    }
+
+
+def ci_summary(run, stats):
+    """Cone-index run: the vehicle's MI, VCI1, VCI50 and the 50-pass GO fraction."""
+    from .cone_index_model import cone_index_vehicle
+
+    p = cone_index_vehicle(run.vehicle)
+    valid = int(stats["valid_cells"])
+    go50 = int(stats["go_50_cells"])
+    return {"cone_index_vehicle": {"mobility_index": round(p.mobility_index, 3), "vci1_psi": round(p.vci1_psi, 3),
+                                   "vci50_psi": round(p.vci50_psi, 3), "deflection_ratio": p.deflection_ratio},
+            "go_50_passes_cells": go50, "go_50_passes_fraction": go50 / valid if valid else None}
+
+
+def fmt(x):
+    x = float(x)
+    return None if not np.isfinite(x) else round(x, 4)
+
+def manifest(run, grid, paths, chunks, specs, summary, timings, scheduler):
+    import importlib.metadata as md
+
+    import pyproj
+
+    def ver(pkg):
+        try:
+            return md.version(pkg)
+        except md.PackageNotFoundError:
+            return None
+
+    inputs = {}
+    for layer, p in paths.items():
+        q = Path(p)
+        inputs[layer] = {"path": p, "bytes": q.stat().st_size if q.exists() else None}
+    inputs["vehicle"] = {"path": str(run.vehicle_path)}
+    inputs["database"] = {"path": str(run.database_path)}
+    return {
+        "software": {"ngnrmm_map": __version__, "python": platform.python_version(),
+                     "numpy": np.__version__, "dask": dask.__version__, "rasterio": rasterio.__version__,
+                     "gdal": rasterio.__gdal_version__, "pyproj": pyproj.__version__, "pandas": ver("pandas")},
+        "run": {"name": run.config.name, "config_file": str(run.path.resolve()), "scheduler": scheduler, "chunks": chunks,
+                "model_config": None if run.model_config_path is None else str(run.model_config_path)},
+        "config": run.config.model_dump(mode="json", by_alias=True),
+        "vehicle": run.vehicle.model_dump(mode="json"),
+        "model": run.model.model_dump(mode="json"),
+        "grid": {"crs": grid.crs.to_string(), "transform": list(grid.transform)[:6], "width": grid.width,
+                 "height": grid.height, "resolution_m": grid.res, "bounds": grid.bounds},
+        "inputs": inputs,
+        "outputs": [s.name for s in specs] + (["quicklook.png"] if run.config.outputs.quicklook else []),
+        "limiting_factor_codes": codes.LIMITING_FACTORS,
+        "summary": summary,
+        "timings_s": {k: round(v, 3) for k, v in timings.items()},
+    }
