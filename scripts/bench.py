@@ -10,7 +10,12 @@
 4. the per-cell work alone on in-memory arrays (a window of the same theatre), one thread, best
    of three: the pipeline's per-chunk model call (soil lookup + wheel model in one pass), and the
    table tools' two-step path with its parts;
-5. prints a table and, as its last line, one JSON object: cells, io_floor_s, pipeline_s, ratio,
+5. the plain floor: what any rasterio user would write for the same theatre (read each of the six
+   inputs block by block, write three tiled DEFLATE outputs of the same size; no dask, no COG
+   conversion, one thread), and ``ratio_plain`` = pipeline / plain floor;
+6. start-up: the wall time of ``ngnrmm-map --help`` and of a warm 64 x 64 run, each a new process;
+7. prints a table and, as its last line, one JSON object: cells, io_floor_s, pipeline_s,
+   ratio_self (pipeline / its own I/O floor), plain_floor_s, ratio_plain, startup_s, help_s,
    kernel_mcells_per_s_per_core, peak_rss_mb (of the full run), and more.
 
 Times come from one process on one machine; compare ratios, not absolute seconds.
@@ -82,6 +87,54 @@ def generate(folder: Path, size: int, seed: int = 0, block: int = 512):
         for ds in dss.values():
             ds.close()
     done.write_text(str(size))
+
+
+def plain_floor(folder: Path, out: Path, block: int = 512) -> float:
+    """Seconds of a plain rasterio pass over the theatre: read the six inputs block by block and
+    write three tiled DEFLATE outputs (uint8, float32, uint8) of the same size; one thread."""
+    import rasterio
+    from rasterio.windows import Window
+
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    names = ("dem", "uscs", "moisture_pct", "dry_density_g_cm3", "temperature_c", "layer_depth_m")
+    srcs = [rasterio.open(folder / f"{n}.tif") for n in names]
+    size = srcs[0].width
+    outs = [rasterio.open(out / f"{n}.tif", "w", **_profile(dt, nd, size, block))
+            for n, dt, nd in (("go", "uint8", 255), ("speed", "float32", -9999.0), ("limit", "uint8", 255))]
+    try:
+        for r0 in range(0, size, block):
+            for c0 in range(0, size, block):
+                win = Window(c0, r0, min(block, size - c0), min(block, size - r0))
+                a = [s.read(1, window=win) for s in srcs]
+                outs[0].write((a[2] > 20).astype(np.uint8), 1, window=win)
+                outs[1].write(a[0].astype(np.float32), 1, window=win)
+                outs[2].write(a[1], 1, window=win)
+    finally:
+        for ds in srcs + outs:
+            ds.close()
+    return time.perf_counter() - t0
+
+
+def startup_times(workdir: Path) -> dict:
+    """Wall time [s] of ``ngnrmm-map --help`` and of a warm 64 x 64 run, each in a new process."""
+    import subprocess
+
+    exe = [sys.executable, "-m", "ngnrmm_map.cli.main"]
+    small = workdir / "theatre_64"
+    generate(small, 64, block=64)
+    cfg = write_config(small, 64)
+    run = exe + ["run", str(cfg), "--out", str(small / "run"), "--overwrite", "--quiet"]
+    subprocess.run(run, check=True, capture_output=True)               # compile caches, warm files
+    out = {}
+    for key, cmd in (("help_s", exe + ["--help"]), ("startup_s", run)):
+        best = np.inf
+        for _ in range(3):
+            t = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            best = min(best, time.perf_counter() - t)
+        out[key] = round(best, 3)
+    return out
 
 
 def write_config(folder: Path, chunks: int) -> Path:
@@ -205,7 +258,11 @@ def main(argv=None):
             t = time.perf_counter()
             man = run_pipeline(run, out_dir=work / "run", overwrite=True, progress=False)
             res["pipeline_s"] = round(time.perf_counter() - t, 2)
-    res["ratio"] = round(res["pipeline_s"] / res["io_floor_s"], 3)
+    res["ratio_self"] = round(res["pipeline_s"] / res["io_floor_s"], 3)
+    t = plain_floor(work, work / "plain")
+    res["plain_floor_s"] = round(t, 2)
+    res["ratio_plain"] = round(res["pipeline_s"] / t, 3)
+    res.update(startup_times(Path(a.workdir)))
     rate = kernel_rate(work)
     res["kernel_mcells_per_s_per_core"] = round(rate["map"], 3)
     res["table_path_mcells_per_s"] = round(rate["table"], 3)
@@ -221,6 +278,7 @@ def main(argv=None):
     if not a.keep:
         shutil.rmtree(work / "io", ignore_errors=True)
         shutil.rmtree(work / "run", ignore_errors=True)
+        shutil.rmtree(work / "plain", ignore_errors=True)
     print(json.dumps(res))
 
 
