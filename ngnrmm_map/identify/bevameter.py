@@ -84,6 +84,29 @@ INFLECTION_P_FLOOR = 0.05
 INFLECTION_BINS = 30
 #: Fewest points a run must have (with p > 0) for a fit.
 MIN_POINTS = 5
+#: A fitted fluff offset is "at the search bound" when no measured point lies between it and the
+#: search range's upper end, or it is within this many grid steps of that end.
+FLUFF_BOUND_STEPS = 2
+#: A fitted fluff offset is "contradicted" by a point at sinkage z <= z0 (where the law predicts
+#: p = 0) whose pressure exceeds this fraction of the run's largest pressure (half the fraction
+#: FLUFF_SEARCH_FRACTION that ends the search range), and "unobserved" when the curve's first
+#: point already exceeds it.
+FLUFF_CONTRADICT_FRACTION = 0.05
+#: Failure (bearing capacity) of a plate curve. Only points at or above FAILURE_P_FLOOR of the
+#: run's largest pressure can be failure points.
+FAILURE_P_FLOOR = 0.25
+#: Load peak (general shear failure): a new running maximum of the pressure after which, before
+#: the pressure regains it, at least PEAK_MIN_POINTS points lie PEAK_MIN_DROP or more below it at
+#: sinkages at least PEAK_MIN_SPAN (relative) beyond the peak's.
+PEAK_MIN_DROP = 0.03
+PEAK_MIN_POINTS = 2
+PEAK_MIN_SPAN = 0.10
+#: Load plateau (local shear failure, no drop): the flattest chord d ln p / d ln z over
+#: PLATEAU_SPAN (relative) more sinkage is below PLATEAU_MAX_SLOPE, and at least
+#: PLATEAU_MIN_SLOPE_FALL below the log slope of the curve before it.
+PLATEAU_SPAN = 0.15
+PLATEAU_MAX_SLOPE = 0.15
+PLATEAU_MIN_SLOPE_FALL = 0.3
 #: A shear curve is "humped" (brittle: a peak, then a lower residual stress) when its measured
 #: peak exceeds the mean stress of the last 20 % of the displacement by this fraction (and by
 #: three times the point-to-point scatter, std(diff(tau))/sqrt(2)).
@@ -129,6 +152,11 @@ def _wls_line(x, y, w):
     return float(a), float(s), cov, dof, sse
 
 
+def _pct(fraction) -> str:
+    """A fraction as the documents write it: 0.05 -> '5 %'."""
+    return f"{100 * fraction:.3g} %"
+
+
 def _t95(dof):
     return float(stats.t.ppf(0.975, dof)) if dof and dof > 0 else np.nan
 
@@ -150,7 +178,9 @@ class BernsteinFit:
     cov_lnk_n: np.ndarray    # weighted-fit covariance of (ln k, n)
     dof: int
     fluff: dict = field(default_factory=dict)
+    failure: dict = field(default_factory=dict)
     inflection: dict = field(default_factory=dict)
+    range_mask: Optional[np.ndarray] = None   # the points of the input curve in the fitted range
 
     @property
     def n_se(self) -> float:
@@ -207,9 +237,9 @@ def _fit_at_offset(z, p, z0):
 def find_fluff_offset(z, p, n_grid: int = 41):
     """Sinkage offset z0 [m] that minimises the pressure RMSE of the weighted Bernstein fit.
 
-    Searched in [0, z at which p first reaches FLUFF_SEARCH_FRACTION of the largest pressure]:
-    a grid of ``n_grid`` offsets, then a bounded scalar minimisation around the best one.
-    Returns (z0, rmse_kPa).
+    Searched in [0, z_hi], z_hi the sinkage at which p first reaches FLUFF_SEARCH_FRACTION of the
+    largest pressure (at most the 90 % quantile of z): a grid of ``n_grid`` offsets, then a
+    bounded scalar minimisation around the best one. Returns (z0, rmse_kPa, z_hi).
     """
     z = np.asarray(z, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -217,7 +247,7 @@ def find_fluff_offset(z, p, n_grid: int = 41):
     z_hi = float(z[reach[0]]) if reach.size else 0.0
     z_hi = min(z_hi, float(np.quantile(z, 0.9)))
     if not z_hi > 0:
-        return 0.0, _fit_at_offset(z, p, 0.0)[4]
+        return 0.0, _fit_at_offset(z, p, 0.0)[4], 0.0
 
     def rmse(z0):
         try:
@@ -233,8 +263,140 @@ def find_fluff_offset(z, p, n_grid: int = 41):
         res = optimize.minimize_scalar(rmse, bounds=(lo, hi), method="bounded",
                                        options={"xatol": 1e-4 * z_hi})
         if res.fun < vals[i]:
-            return float(res.x), float(res.fun)
-    return float(grid[i]), float(vals[i])
+            return float(res.x), float(res.fun), z_hi
+    return float(grid[i]), float(vals[i]), z_hi
+
+
+def fluff_offset_objection(z, p, z0, z_hi, n_grid: int = 41) -> Optional[str]:
+    """Why a fitted fluff offset z0 [m] is not a regime-A dead zone, or None if nothing objects.
+
+    The floor is FLUFF_CONTRADICT_FRACTION of the run's largest pressure [kPa]. In this order:
+
+    - **Contradicted**: points at z <= z0, where the offset law predicts p = 0, carry more than
+      the floor.
+    - **At the search bound**: no measured point lies between z0 and the search's upper end
+      z_hi [m], or z0 is within FLUFF_BOUND_STEPS grid steps (z_hi / (n_grid - 1) each) of z_hi.
+      Such an offset is set by the bound and the first point beyond it, not by a dead zone: on a
+      curve that starts steeply and then flattens, shifting z lets p = k (z - z0)^n mimic the
+      bend.
+    - **Unobserved**: the curve's first point already carries more than the floor, so no
+      measured point shows the unloaded zone the offset stands for.
+
+    Example: a curve p = 9000 z^0.5 carries load from its first point, so an offset of 2 mm is
+    contradicted by the four points at z = 0.5, 1.0, 1.5 and 2.0 mm (the least of them
+    9000 x 0.0005^0.5 = 201 kPa, against 5 % of 9000 x 0.03^0.5 = 77.9 kPa).
+
+    >>> z = np.linspace(0.0005, 0.03, 60)
+    >>> fluff_offset_objection(z, 9000 * z ** 0.5, 0.002, 0.01)
+    'contradicted by 4 points with p > 77.9 kPa (5 % of the largest pressure) below it'
+    """
+    z = np.asarray(z, dtype=float)
+    p = np.asarray(p, dtype=float)
+    if not z0 > 0:
+        return None
+    floor = FLUFF_CONTRADICT_FRACTION * float(p.max())
+    share = f"{_pct(FLUFF_CONTRADICT_FRACTION)} of the largest pressure"
+    loaded = int(((z <= z0) & (p > floor)).sum())
+    if loaded:
+        return f"contradicted by {loaded} point{'s' if loaded > 1 else ''} with p > {floor:.3g} kPa ({share}) below it"
+    step = z_hi / (n_grid - 1) if n_grid > 1 else z_hi
+    if not ((z > z0) & (z < z_hi)).any() or z0 >= z_hi - FLUFF_BOUND_STEPS * step:
+        return f"at search bound ({1e3 * z0:.3g} mm of a search range 0-{1e3 * z_hi:.3g} mm)"
+    if p[0] > floor:
+        return (f"unobserved: the curve's first point ({1e3 * z[0]:.3g} mm) already carries {p[0]:.3g} kPa, over "
+                f"{share}, so no point shows an unloaded zone")
+    return None
+
+
+def detect_failure(z, p, p_bound_kPa=None) -> dict:
+    """Bearing-capacity failure of a plate curve: a load peak, else a load plateau.
+
+    Parameters
+    ----------
+    z, p : sinkage [m] and pressure [kPa] of the loading branch, in test order.
+    p_bound_kPa : optional reading bound of each pressure [kPa] (digitised curves). When given,
+        a load peak's drop must also exceed the peak's plus the trough's bound, so that the two
+        readings' intervals do not overlap.
+
+    Rules (candidates are points with p >= FAILURE_P_FLOOR of the largest pressure):
+
+    - **Load peak** (general shear failure: the load rises to a peak, drops, then rises again
+      as the plate punches deeper): a point whose pressure exceeds every earlier one, after
+      which, before the pressure regains it, at least PEAK_MIN_POINTS points lie at least
+      PEAK_MIN_DROP below it at sinkages at least PEAK_MIN_SPAN beyond the peak's. A single
+      misread point cannot make a drop, a load relaxation at constant sinkage is not a drop,
+      and on a rising curve point noise would have to exceed the curve's rise over 10 % more
+      sinkage plus 3 %. The first such peak is the failure point.
+    - **Load plateau** (local shear failure, no drop), when there is no peak: the flattest
+      chord slope d ln p / d ln z from a point to the first point PLATEAU_SPAN further in
+      sinkage is below PLATEAU_MAX_SLOPE, and the log slope from the first point with
+      p >= FLUFF_SEARCH_FRACTION of the largest pressure to it is at least
+      PLATEAU_MIN_SLOPE_FALL steeper. The failure point is the start of that chord.
+
+    Returns a dict: ``detected``; when detected ``kind`` (``peak`` or ``plateau``), ``index``,
+    ``z_m`` and ``p_kPa`` (the failure pressure), and for a peak ``trough_z_m``,
+    ``trough_p_kPa``, ``drop_fraction``, for a plateau ``plateau_slope`` and ``slope_before``;
+    otherwise ``reason``. The seed's regime C (bearing failure) and Vesic's general and local
+    shear failure modes [4, 6].
+
+    Example: a curve that rises as 9000 z^0.5 to a peak at 20 mm, falls by 10 % and rises again
+    has its failure at the peak.
+
+    >>> z = np.linspace(0.001, 0.06, 60)
+    >>> p = np.where(z <= 0.02, 9000 * z ** 0.5, 9000 * 0.02 ** 0.5 * (1 - 0.1 * np.sin(np.pi * (z - 0.02) / 0.04)))
+    >>> f = detect_failure(z, p)
+    >>> f["kind"], round(f["z_m"], 3), round(f["drop_fraction"], 3)
+    ('peak', 0.02, 0.1)
+    """
+    z = np.asarray(z, dtype=float)
+    p = np.asarray(p, dtype=float)
+    bound = np.zeros_like(p) if p_bound_kPa is None else np.nan_to_num(np.asarray(p_bound_kPa, dtype=float))
+    pmax = float(p.max())
+    floor = FAILURE_P_FLOOR * pmax
+    running = -np.inf
+    for i in range(len(p) - 1):
+        if not p[i] > running:
+            continue
+        running = p[i]
+        if p[i] < floor:
+            continue
+        after = np.arange(i + 1, len(p))
+        regain = np.flatnonzero(p[after] > p[i])
+        seg = after[:regain[0]] if regain.size else after
+        if not seg.size:
+            continue
+        low = seg[(p[seg] <= (1.0 - PEAK_MIN_DROP) * p[i]) & (z[seg] >= (1.0 + PEAK_MIN_SPAN) * z[i])]
+        trough = seg[int(np.argmin(p[seg]))]
+        if len(low) >= PEAK_MIN_POINTS and p[i] - p[trough] > bound[i] + bound[trough]:
+            return {"detected": True, "kind": "peak", "index": int(i), "z_m": float(z[i]), "p_kPa": float(p[i]),
+                    "trough_z_m": float(z[trough]), "trough_p_kPa": float(p[trough]),
+                    "drop_fraction": float(1.0 - p[trough] / p[i])}
+    chords = []
+    for i in np.flatnonzero((p >= floor) & (z > 0)):
+        nxt = np.flatnonzero(z >= (1.0 + PLATEAU_SPAN) * z[i])
+        if not nxt.size:
+            break
+        j = nxt[0]
+        if p[j] > 0:
+            chords.append((float(np.log(p[j] / p[i]) / np.log(z[j] / z[i])), int(i)))
+    if not chords:
+        return {"detected": False, "reason": "no load peak; too few points for the plateau test"}
+    slope, i = min(chords)
+    a = int(np.flatnonzero(p >= FLUFF_SEARCH_FRACTION * pmax)[0])
+    before = float(np.log(p[i] / p[a]) / np.log(z[i] / z[a])) if i > a and z[a] > 0 and p[a] > 0 else np.nan
+    if slope < PLATEAU_MAX_SLOPE and before - slope >= PLATEAU_MIN_SLOPE_FALL:
+        return {"detected": True, "kind": "plateau", "index": i, "z_m": float(z[i]), "p_kPa": float(p[i]),
+                "plateau_slope": slope, "slope_before": before}
+    return {"detected": False, "reason": f"no load peak and no plateau (flattest chord log slope {slope:.3g}, "
+                                         f"log slope before it {before:.3g})"}
+
+
+FAILURE_RULE = (
+    f"load peak: a new running maximum of the pressure (>= {_pct(FAILURE_P_FLOOR)} of the run's largest) after "
+    f"which, before the pressure regains it, >= {PEAK_MIN_POINTS} points lie >= {_pct(PEAK_MIN_DROP)} below it "
+    f"at >= {_pct(PEAK_MIN_SPAN)} more sinkage (and, with reading bounds, by more than the two readings' "
+    f"bounds); else a load plateau: the flattest chord d ln p/d ln z over {_pct(PLATEAU_SPAN)} more sinkage is below "
+    f"{PLATEAU_MAX_SLOPE} and >= {PLATEAU_MIN_SLOPE_FALL} below the log slope before it")
 
 
 def detect_inflection(z, p, z0=0.0):
@@ -288,20 +450,77 @@ def detect_inflection(z, p, z0=0.0):
             "direction": "softening (n falls)" if n_above < n_below else "stiffening (n rises)"}
 
 
-def fit_bernstein(z_m, p_kPa, *, fluff: str = "auto", pmax_kPa: Optional[float] = None) -> BernsteinFit:
+FLUFF_MODES = ("auto", "fit", "none")
+FAILURE_MODES = ("cut", "report")
+
+
+def _fluff_decision(z, p, fluff):
+    """The regime-A offset to use on a fitted range, and the record of the decision (JSON)."""
+    rmse0 = _fit_at_offset(z, p, 0.0)[4]
+    info = {"mode": fluff, "offset_m": None, "z0_m": 0.0, "rmse_without_kPa": rmse0, "rejected": None}
+    if fluff == "none":
+        info["action"] = "no offset (fluff='none')"
+        return 0.0, info
+    z0_fit, rmse_fit, z_hi = find_fluff_offset(z, p)
+    gain = 1.0 - rmse_fit / rmse0 if rmse0 > 0 else 0.0
+    objection = fluff_offset_objection(z, p, z0_fit, z_hi)
+    info.update({"z0_fitted_m": z0_fit, "search_range_m": [0.0, z_hi], "rmse_with_kPa": rmse_fit,
+                 "rmse_gain": gain})
+    if fluff == "fit":
+        use = z0_fit > 0
+        info["flag"] = objection
+        info["action"] = ("offset subtracted (fluff='fit')" + (f"; FLAG {objection}" if objection else "")
+                          if use else "no offset: the fitted z0 is 0")
+    elif not (gain >= FLUFF_MIN_GAIN and z0_fit > 0):
+        use = False
+        info["action"] = f"no offset: fitted z0 lowers the RMSE by less than {_pct(FLUFF_MIN_GAIN)}"
+    elif objection:
+        use = False
+        info["rejected"] = objection
+        info["action"] = (f"offset rejected, fitted without it: {objection}; it would lower the RMSE by "
+                          f"{_pct(gain)} by absorbing the curve's shape, not a dead zone")
+    else:
+        use = True
+        info["action"] = "offset subtracted: p = k (z - z0)^n, p = 0 for z <= z0"
+    if use:
+        info["offset_m"] = info["z0_m"] = z0_fit
+    return info["z0_m"], info
+
+
+def _branches(z, p, z0, infl):
+    """Own k, n, RMSE and pressure range of the two branches of a detected inflection."""
+    branches = {}
+    for name, sel in (("below", z < infl["z_m"]), ("above", z >= infl["z_m"])):
+        try:
+            kb, nb, _, _, rb, mb, _ = _fit_at_offset(z[sel], p[sel], z0)
+            branches[name] = {"k_kPa_m_n": kb, "n": nb, "rmse_kPa": rb, "n_points": mb,
+                              "p_range_kPa": [float(p[sel].min()), float(p[sel].max())]}
+        except FitError as exc:
+            branches[name] = {"error": exc.problem}
+    return branches
+
+
+def fit_bernstein(z_m, p_kPa, *, fluff: str = "auto", pmax_kPa: Optional[float] = None, failure: str = "cut",
+                  p_bound_kPa=None) -> BernsteinFit:
     """Fit Bernstein's p = k (z - z0)^n to one loading curve by Wong's weighted least squares.
 
     Parameters
     ----------
     z_m, p_kPa : sinkage [m] and pressure [kPa] of the loading branch, in test order.
-    fluff : ``"auto"`` (fit an offset z0 and keep it if it lowers the RMSE by FLUFF_MIN_GAIN),
-        ``"fit"`` (always use the fitted z0) or ``"none"`` (z0 = 0).
+    fluff : ``"auto"`` (fit an offset z0 and keep it if it lowers the RMSE by FLUFF_MIN_GAIN and
+        :func:`fluff_offset_objection` finds nothing against it), ``"fit"`` (always use the
+        fitted z0, flagged if objected to) or ``"none"`` (z0 = 0).
     pmax_kPa : fit only the points before the first pressure above this [kPa]; None: all.
+    failure : ``"cut"``: a failure point (:func:`detect_failure`) ends the fitted range, so the
+        law is fitted up to the failure pressure, which becomes the run's pmax; ``"report"``:
+        it is detected and reported, and every point is fitted.
+    p_bound_kPa : optional reading bound of each pressure [kPa], for :func:`detect_failure`.
 
     Returns
     -------
-    BernsteinFit, with ``fluff`` (what was done about regime A) and ``inflection`` (regimes B to
-    C: detection, and when detected the two branches' own k and n).
+    BernsteinFit, with ``fluff`` (what was done about regime A), ``failure`` (the load peak or
+    plateau) and ``inflection`` (regimes B to C: detection, and when detected the two branches'
+    own k and n). Order: the ``pmax_kPa`` range, then the failure cut, then the offset and fit.
 
     Example: exact data p = 800 z^0.9 are fitted with k = 800, n = 0.9.
 
@@ -312,54 +531,75 @@ def fit_bernstein(z_m, p_kPa, *, fluff: str = "auto", pmax_kPa: Optional[float] 
     """
     z = np.asarray(z_m, dtype=float)
     p = np.asarray(p_kPa, dtype=float)
-    if z.shape != p.shape or z.ndim != 1:
+    bound = None if p_bound_kPa is None else np.asarray(p_bound_kPa, dtype=float)
+    if z.shape != p.shape or z.ndim != 1 or (bound is not None and bound.shape != p.shape):
         raise FitError("sinkage and pressure must be 1-D arrays of the same length")
     if not np.all(np.isfinite(z)) or not np.all(np.isfinite(p)):
         raise FitError("sinkage and pressure must be finite numbers")
+    if fluff not in FLUFF_MODES:
+        raise ValueError(f"fluff must be one of {FLUFF_MODES}, not {fluff!r}")
+    if failure not in FAILURE_MODES:
+        raise ValueError(f"failure must be one of {FAILURE_MODES}, not {failure!r}")
     if not (p > 0).any():
         raise FitError("no positive pressures")
-    keep = pressure_range_mask(p, pmax_kPa)
-    z, p = z[keep], p[keep]
+    keep = fitted_range_mask(z, p, pmax_kPa, failure, bound)
+    fail = keep.failure
+    z, p = z[keep.mask], p[keep.mask]
     if (p > 0).sum() < MIN_POINTS:
         raise FitError(f"fewer than {MIN_POINTS} points with positive pressure"
-                       + (f" below pmax {pmax_kPa} kPa" if pmax_kPa is not None else ""))
-    if fluff not in ("auto", "fit", "none"):
-        raise ValueError(f"fluff must be 'auto', 'fit' or 'none', not {fluff!r}")
-    k0, n0, cov0, dof0, rmse0, m0, pred0 = _fit_at_offset(z, p, 0.0)
-    z0, info = 0.0, {"mode": fluff, "z0_m": 0.0, "rmse_without_kPa": rmse0}
-    if fluff != "none":
-        z0_fit, rmse_fit = find_fluff_offset(z, p)
-        gain = 1.0 - rmse_fit / rmse0 if rmse0 > 0 else 0.0
-        info.update({"z0_fitted_m": z0_fit, "rmse_with_kPa": rmse_fit, "rmse_gain": gain})
-        if fluff == "fit" or (gain >= FLUFF_MIN_GAIN and z0_fit > 0):
-            z0 = z0_fit
-            info["action"] = "offset subtracted: p = k (z - z0)^n, p = 0 for z <= z0"
-        else:
-            info["action"] = f"no offset: fitted z0 lowers the RMSE by less than {FLUFF_MIN_GAIN:.0%}"
-    else:
-        info["action"] = "no offset (fluff='none')"
-    info["z0_m"] = z0
+                       + (f" below pmax {pmax_kPa} kPa" if pmax_kPa is not None else "")
+                       + (f" up to the failure point ({fail['kind']} at {1e3 * fail['z_m']:.3g} mm)"
+                          if fail.get("cut") else ""))
+    z0, info = _fluff_decision(z, p, fluff)
     k, n, cov, dof, rmse, m, pred = _fit_at_offset(z, p, z0)
     ss_tot = float(((p - p.mean()) ** 2).sum())
     r2 = 1.0 - float(((p - pred) ** 2).sum()) / ss_tot if ss_tot > 0 else np.nan
     infl = detect_inflection(z, p, z0)
     if infl.get("detected"):
-        branches = {}
-        for name, sel in (("below", z < infl["z_m"]), ("above", z >= infl["z_m"])):
-            try:
-                kb, nb, _, _, rb, mb, _ = _fit_at_offset(z[sel], p[sel], z0)
-                branches[name] = {"k_kPa_m_n": kb, "n": nb, "rmse_kPa": rb, "n_points": mb,
-                                  "p_range_kPa": [float(p[sel].min()), float(p[sel].max())]}
-            except FitError as exc:
-                branches[name] = {"error": exc.problem}
-        infl["branches"] = branches
+        infl["branches"] = _branches(z, p, z0, infl)
         infl["action"] = ("main fit spans both regimes; both branches fitted and reported; "
                           "restrict the fit with pmax to the application's pressure range")
     else:
         infl["action"] = "none needed"
     return BernsteinFit(k=k, n=n, z0_m=z0, rmse_kPa=rmse, r_squared=r2, n_points=int(len(p)),
                         n_log_points=m, pmax_kPa=float(p.max()), z_max_m=float(z.max()),
-                        cov_lnk_n=cov, dof=dof, fluff=info, inflection=infl)
+                        cov_lnk_n=cov, dof=dof, fluff=info, failure=fail, inflection=infl, range_mask=keep.mask)
+
+
+@dataclass(frozen=True)
+class FittedRange:
+    """The points of a curve that a fit uses (``mask``) and the failure found (``failure``)."""
+
+    mask: np.ndarray
+    failure: dict
+
+
+def fitted_range_mask(z, p, pmax_kPa=None, failure: str = "cut", p_bound_kPa=None) -> FittedRange:
+    """The fitted range of a loading curve: the points up to ``pmax_kPa``
+    (:func:`pressure_range_mask`), then, with ``failure="cut"``, up to and including the failure
+    point :func:`detect_failure` finds in them. ``failure`` (JSON) records the detection and
+    whether it cut the range."""
+    z = np.asarray(z, dtype=float)
+    p = np.asarray(p, dtype=float)
+    mask = pressure_range_mask(p, pmax_kPa)
+    idx = np.flatnonzero(mask)
+    bound = None if p_bound_kPa is None else np.asarray(p_bound_kPa, dtype=float)[idx]
+    fail = detect_failure(z[idx], p[idx], bound)
+    fail["mode"] = failure
+    if fail["detected"]:
+        fail["index"] = int(idx[fail["index"]])
+        fail["cut"] = failure == "cut"
+        if fail["cut"]:
+            mask = mask.copy()
+            mask[fail["index"] + 1:] = False
+            fail["action"] = ("law fitted up to the failure point; its pressure is the run's pmax; the "
+                              f"{int(len(p) - mask.sum())} points beyond it are not fitted")
+        else:
+            fail["action"] = "reported only (failure='report'): the law is fitted beyond the failure point"
+    else:
+        fail["cut"] = False
+        fail["action"] = "none needed"
+    return FittedRange(mask=mask, failure=fail)
 
 
 # =========================================================================== Bekker over sizes
@@ -405,12 +645,89 @@ def _moduli_from_k(k, n, b):
     return kc_kphi[..., 0], kc_kphi[..., 1], reece[..., 0], reece[..., 1], Ap, Bp
 
 
+def _law_rmse(runs, k_run, n_run):
+    """Pressure RMSE [kPa] of laws p = k_r (z - z0_r)^n_r: per run (list) and over all points."""
+    out, sq, cnt = [], 0.0, 0
+    for r, kk, nn in zip(runs, k_run, np.broadcast_to(np.asarray(n_run, dtype=float), (len(runs),))):
+        e = r.p_kPa - kk * np.maximum(r.z_m - r.z0_m, 0.0) ** nn
+        out.append(float(np.sqrt(np.mean(e * e))))
+        sq += float((e * e).sum()); cnt += len(e)
+    return out, float(np.sqrt(sq / cnt))
+
+
+def _pooled_wls(runs):
+    """Weighted line ln p = ln k + n ln(z - z0) through the points of ``runs`` (one intercept)."""
+    pts = [_log_points(r.z_m, r.p_kPa, r.z0_m)[1:] for r in runs]
+    return _wls_line(*(np.concatenate([q[i] for q in pts]) for i in range(3)))
+
+
+def _size_dependence(runs, sizes, size_of, rmse_common_kPa, common_law):
+    """Does Bernstein n depend on the plate size? Per-size n, its spread, and the lack of fit of
+    one n for all sizes.
+
+    Per run, n_r is the run's own weighted fit; per size, ``n_fit`` is the size's own common n
+    (one weighted regression through its runs' points) with its fit-covariance interval, and
+    ``n_mean`` / ``n_std`` / ``ci95_mean`` are over the size's runs. The spread of n between runs
+    of one size is the pooled within-size std s_p of n_r (sizes with two or more runs, ddof 1).
+    Two sizes' n differ by more than their spread when |mean_i - mean_j| > 2 s_p
+    sqrt(1/m_i + 1/m_j) (m runs each): ``n_size_dependent``. ``lack_of_fit`` compares the pressure
+    RMSE over all points of ``common_law`` (the law with one n: Bekker, or Wong's k_eq) with
+    that of one law per size and one law per run.
+    """
+    run_fits = [_pooled_wls([r]) for r in runs]
+    n_run = np.array([f[1] for f in run_fits])
+    per, k_size, n_size = [], [], []
+    for j, b in enumerate(sizes):
+        members = np.flatnonzero(size_of == j)
+        a, nj, cov, dof, _ = _pooled_wls([runs[i] for i in members])
+        t = _t95(dof)
+        se = float(np.sqrt(cov[1, 1]))
+        k_size.append(np.exp(a)); n_size.append(nj)
+        sp = _spread(n_run[members])
+        per.append({"b_m": float(b), "runs": [runs[i].run for i in members],
+                    "n_per_run": [float(v) for v in n_run[members]], "n_mean": sp["mean"], "n_std": sp["std"],
+                    "ci95_mean": sp.get("ci95_mean"), "n_fit": float(nj), "ci95_fit": [nj - t * se, nj + t * se]})
+    _, rm_run = _law_rmse(runs, [np.exp(f[0]) for f in run_fits], n_run)
+    _, rm_size = _law_rmse(runs, np.array(k_size)[size_of], np.array(n_size)[size_of])
+    lack = {"common_n_law": common_law, "rmse_common_n_kPa": rmse_common_kPa, "rmse_per_size_n_kPa": rm_size,
+            "rmse_per_run_kPa": rm_run, "ratio_common_to_per_run": rmse_common_kPa / rm_run if rm_run > 0 else None}
+    out = {"sizes": per, "lack_of_fit": lack, "n_size_dependent": None, "pairs": []}
+    dev = [n_run[size_of == j] - n_run[size_of == j].mean() for j in range(len(sizes))]
+    dof_p = sum(len(d) - 1 for d in dev)
+    s_p = float(np.sqrt(sum((d * d).sum() for d in dev) / dof_p)) if dof_p > 0 else None
+    out["within_size_std_n"] = s_p
+    out["within_size_dof"] = int(dof_p)
+    if len(sizes) < 2:
+        out["reason"] = "one plate size: the size dependence of n is not testable"
+        return out
+    if s_p is None:
+        out["reason"] = ("no plate size was repeated: the run-to-run spread of n is unknown, so a size "
+                         "dependence cannot be told from scatter")
+        return out
+    m = [len(d) for d in dev]
+    for a_ in range(len(sizes)):
+        for b_ in range(a_ + 1, len(sizes)):
+            diff = per[b_]["n_mean"] - per[a_]["n_mean"]
+            lim = 2.0 * s_p * np.sqrt(1.0 / m[a_] + 1.0 / m[b_])
+            out["pairs"].append({"b_m": [float(sizes[a_]), float(sizes[b_])], "n_difference": float(diff),
+                                 "limit": float(lim), "exceeds_spread": bool(abs(diff) > lim)})
+    out["n_size_dependent"] = any(q["exceeds_spread"] for q in out["pairs"])
+    out["rule"] = ("per-size mean n differ by more than 2 s_p sqrt(1/m_i + 1/m_j), s_p the pooled "
+                   f"within-size std of the runs' n ({dof_p} degree{'s' if dof_p != 1 else ''} of freedom)")
+    if out["n_size_dependent"]:
+        out["flag"] = ("n depends on the plate size (" + ", ".join(
+            f"b {q['b_m']:.4g} m: n {q['n_mean']:.3f}" for q in per) + f"; run-to-run std {s_p:.3f}): one n "
+            f"for all sizes fits with RMSE {rmse_common_kPa:.3g} kPa against {rm_run:.3g} kPa for the "
+            "per-run laws")
+    return out
+
+
 def fit_bekker(runs: Sequence[PlateRun], *, n_boot: int = 2000, seed: int = 0) -> dict:
     """Bekker kc, kphi, Reece k'c, k'phi and Wong's k_eq with one common n, over plate sizes.
 
     Parameters
     ----------
-    runs : the plate runs with their fitted ranges and fluff offsets; two or more distinct b.
+    runs : the plate runs with their fitted ranges and fluff offsets (one or more).
     n_boot : bootstrap resamples over runs (within each plate size); 0 disables it.
     seed : seed of the bootstrap.
 
@@ -418,27 +735,26 @@ def fit_bekker(runs: Sequence[PlateRun], *, n_boot: int = 2000, seed: int = 0) -
     -------
     dict with ``sizes`` (b_m, k_kPa_m_n at the common n, runs), ``bekker``, ``reece``,
     ``wong_keq`` (values, pressure RMSE over all points and per run, fit-covariance 95 %
-    intervals, bootstrap std and 95 % percentile intervals), ``pmax_kPa``.
-
-    Raises
-    ------
-    FitError with fewer than two plate sizes.
+    intervals, bootstrap std and 95 % percentile intervals), ``size_dependence``
+    (:func:`_size_dependence`), ``pmax_kPa``. With one plate size the common n and Wong's k_eq
+    (the k of that size) are identified; Bekker's kc, kphi and Reece's k'c, k'phi are null, with
+    the reason in ``not_identifiable``. The bootstrap is null, with its reason, when no plate size
+    has two runs.
 
     Example (hand-solvable): exact curves p = k_j z for b = 0.05 and 0.10 m with k_j = 1200 and
     1000 kPa/m give kc = (1200 - 1000)/(1/0.05 - 1/0.10) = 20 and kphi = 1000 - 20/0.10 = 800.
     """
+    if not len(runs):
+        raise FitError("no fitted plate runs")
     b_all = np.array([r.b_m for r in runs], dtype=float)
     sizes = np.unique(b_all)
-    if len(sizes) < 2:
-        raise FitError(f"Bekker's kc and kphi need two or more plate sizes; the data have one "
-                       f"(b = {sizes[0] if len(sizes) else 'none'} m)")
     J = len(sizes)
+    names = [r.run for r in runs]
     size_of = np.searchsorted(sizes, b_all)
     S_run = np.array([r.log_sums() for r in runs])                     # (R, 5)
     onehot = (size_of[None, :] == np.arange(J)[:, None]).astype(float)  # (J, R)
     n, lnk, lnkeq = _bekker_from_sums(onehot @ S_run, sizes)
     k = np.exp(lnk)
-    kc, kphi, kcp, kphip, Ap, Bp = _moduli_from_k(k, n, sizes)
     keq = float(np.exp(lnkeq))
 
     # ---- fit covariance of (ln k_j, n): weighted joint regression, delta method to moduli
@@ -453,15 +769,8 @@ def fit_bekker(runs: Sequence[PlateRun], *, n_boot: int = 2000, seed: int = 0) -
     resid = y - X @ np.concatenate([lnk, [n]])
     dof = len(x) - (J + 1)
     s2 = float((w * resid ** 2).sum() / dof) if dof > 0 else np.nan
-    XtWX = X.T @ (X * w[:, None])
-    cov = s2 * np.linalg.inv(XtWX)                                     # (J+1, J+1)
+    cov = s2 * np.linalg.inv(X.T @ (X * w[:, None]))                   # (J+1, J+1)
     t = _t95(dof)
-    # d(kc, kphi)/d(lnk_j) = Ap[:, j] k_j ; no dependence on n
-    G_b = np.zeros((2, J + 1)); G_b[:, :J] = Ap * k
-    cov_b = G_b @ cov @ G_b.T
-    kb = k * sizes ** n
-    G_r = np.zeros((2, J + 1)); G_r[:, :J] = Bp * kb; G_r[:, J] = Bp @ (kb * np.log(sizes))
-    cov_r = G_r @ cov @ G_r.T
     # keq: ln keq = weighted mean of (y - n x) over all points; its variance via n and intercepts
     Wtot = w.sum(); xm = (w * x).sum() / Wtot
     var_lnkeq = s2 / Wtot + xm * xm * cov[J, J]
@@ -470,36 +779,14 @@ def fit_bekker(runs: Sequence[PlateRun], *, n_boot: int = 2000, seed: int = 0) -
         se = float(np.sqrt(max(var, 0.0)))
         return [float(v - t * se), float(v + t * se)]
 
-    # ---- pressure RMSE of each law on each run
-    def run_rmse(pred_k):
-        out, sq, cnt = [], 0.0, 0
-        for r, kk in zip(runs, pred_k):
-            pred = kk * np.maximum(r.z_m - r.z0_m, 0.0) ** n
-            e = r.p_kPa - pred
-            out.append(float(np.sqrt(np.mean(e * e))))
-            sq += float((e * e).sum()); cnt += len(e)
-        return out, float(np.sqrt(sq / cnt))
-
-    k_bekker_run = kc / b_all + kphi
-    k_reece_run = (kcp + b_all * kphip) / b_all ** n
-    rm_b, rm_b_all = run_rmse(k_bekker_run)
-    rm_r, rm_r_all = run_rmse(k_reece_run)
-    rm_e, rm_e_all = run_rmse(np.full(len(runs), keq))
-
+    rm_e, rm_e_all = _law_rmse(runs, np.full(len(runs), keq), n)
     result = {
         "sizes": [{"b_m": float(sizes[j]), "k_kPa_m_n": float(k[j]),
                    "runs": [r.run for r, s in zip(runs, size_of) if s == j]} for j in range(J)],
-        "bekker": {"n": float(n), "kc_kN_m_n1": float(kc), "kphi_kN_m_n2": float(kphi),
-                   "rmse_kPa": rm_b_all, "rmse_per_run_kPa": dict(zip([r.run for r in runs], rm_b)),
-                   "ci95_fit": {"n": ci_lin(n, cov[J, J]), "kc_kN_m_n1": ci_lin(kc, cov_b[0, 0]),
-                                "kphi_kN_m_n2": ci_lin(kphi, cov_b[1, 1])}},
-        "reece": {"n": float(n), "kc_prime_kPa": float(kcp), "kphi_prime_kN_m3": float(kphip),
-                  "rmse_kPa": rm_r_all, "rmse_per_run_kPa": dict(zip([r.run for r in runs], rm_r)),
-                  "ci95_fit": {"kc_prime_kPa": ci_lin(kcp, cov_r[0, 0]),
-                               "kphi_prime_kN_m3": ci_lin(kphip, cov_r[1, 1])}},
         "wong_keq": {"n": float(n), "keq_kN_m_n2": keq, "rmse_kPa": rm_e_all,
-                     "rmse_per_run_kPa": dict(zip([r.run for r in runs], rm_e)),
-                     "ci95_fit": {"keq_kN_m_n2": [keq * float(np.exp(-t * np.sqrt(var_lnkeq))),
+                     "rmse_per_run_kPa": dict(zip(names, rm_e)),
+                     "ci95_fit": {"n": ci_lin(n, cov[J, J]),
+                                  "keq_kN_m_n2": [keq * float(np.exp(-t * np.sqrt(var_lnkeq))),
                                                   keq * float(np.exp(t * np.sqrt(var_lnkeq)))]}},
         "pmax_kPa": float(max(r.p_kPa.max() for r in runs)),
         "pmax_common_kPa": float(min(r.p_kPa.max() for r in runs)),
@@ -507,50 +794,95 @@ def fit_bekker(runs: Sequence[PlateRun], *, n_boot: int = 2000, seed: int = 0) -
                                "for densely sampled curves they understate the uncertainty - use the "
                                "bootstrap over runs",
     }
-
-    # ---- bootstrap over runs, within each plate size
+    if J >= 2:
+        kc, kphi, kcp, kphip, Ap, Bp = _moduli_from_k(k, n, sizes)
+        # d(kc, kphi)/d(lnk_j) = Ap[:, j] k_j ; no dependence on n
+        G_b = np.zeros((2, J + 1)); G_b[:, :J] = Ap * k
+        cov_b = G_b @ cov @ G_b.T
+        kb = k * sizes ** n
+        G_r = np.zeros((2, J + 1)); G_r[:, :J] = Bp * kb; G_r[:, J] = Bp @ (kb * np.log(sizes))
+        cov_r = G_r @ cov @ G_r.T
+        rm_b, rm_b_all = _law_rmse(runs, kc / b_all + kphi, n)
+        rm_r, rm_r_all = _law_rmse(runs, (kcp + b_all * kphip) / b_all ** n, n)
+        result["bekker"] = {"n": float(n), "kc_kN_m_n1": float(kc), "kphi_kN_m_n2": float(kphi),
+                            "rmse_kPa": rm_b_all, "rmse_per_run_kPa": dict(zip(names, rm_b)),
+                            "ci95_fit": {"n": ci_lin(n, cov[J, J]), "kc_kN_m_n1": ci_lin(kc, cov_b[0, 0]),
+                                         "kphi_kN_m_n2": ci_lin(kphi, cov_b[1, 1])}}
+        result["reece"] = {"n": float(n), "kc_prime_kPa": float(kcp), "kphi_prime_kN_m3": float(kphip),
+                           "rmse_kPa": rm_r_all, "rmse_per_run_kPa": dict(zip(names, rm_r)),
+                           "ci95_fit": {"kc_prime_kPa": ci_lin(kcp, cov_r[0, 0]),
+                                        "kphi_prime_kN_m3": ci_lin(kphip, cov_r[1, 1])}}
+        common = ("bekker", rm_b_all)
+    else:
+        reason = (f"one plate size (b = {sizes[0]:.4g} m): kc and kphi (and Reece's k'c, k'phi) split the size "
+                  "effect k_b = kc/b + kphi and need two or more plate sizes; the common n and Wong's "
+                  "k_eq (the k of this size) are identified")
+        nulls = {"rmse_kPa": None, "rmse_per_run_kPa": dict.fromkeys(names), "not_identifiable": reason}
+        result["bekker"] = {"n": float(n), "kc_kN_m_n1": None, "kphi_kN_m_n2": None, **nulls}
+        result["reece"] = {"n": float(n), "kc_prime_kPa": None, "kphi_prime_kN_m3": None, **nulls}
+        common = ("wong_keq", rm_e_all)
+    result["size_dependence"] = _size_dependence(runs, sizes, size_of, common[1], common[0])
     if n_boot and n_boot > 0:
-        rng = np.random.default_rng(seed)
-        M = np.zeros((n_boot, len(runs)))
-        for j in range(J):
-            members = np.flatnonzero(size_of == j)
-            draws = rng.integers(0, len(members), size=(n_boot, len(members)))
-            np.add.at(M, (np.repeat(np.arange(n_boot), len(members)), members[draws].ravel()), 1.0)
-        S_boot = np.einsum("jr,br,rk->bjk", onehot, M, S_run)             # (B, J, 5)
-        nb, lnkb, lnkeqb = _bekker_from_sums(S_boot, sizes)
-        kcb, kphib, kcpb, kphipb, _, _ = _moduli_from_k(np.exp(lnkb), nb, sizes)
-        keqb = np.exp(lnkeqb)
-        zfac = Z_REF_M ** (nb - n)    # z_ref-equivalent moduli (R03 of docs/st_database.md)
-
-        def summ(v, raw=None):
-            v = np.asarray(v, dtype=float)
-            out = {"std": float(np.std(v, ddof=1)),
-                   "ci95": [float(np.percentile(v, 2.5)), float(np.percentile(v, 97.5))]}
-            if raw is not None:
-                out["std_raw"] = float(np.std(raw, ddof=1))
-            return out
-
-        result["bootstrap"] = {
-            "n_boot": int(n_boot), "seed": int(seed),
-            "method": "runs resampled with replacement within each plate size; moduli spreads (std, "
-                      "ci95) as z_ref-equivalents k z_ref^(n_b - n), z_ref = 0.05 m; std_raw: the "
-                      "moduli themselves (n and k covary, so std_raw is larger)",
-            "runs_per_size": [int((size_of == j).sum()) for j in range(J)],
-            "n": summ(nb), "kc_kN_m_n1": summ(kcb * zfac, kcb), "kphi_kN_m_n2": summ(kphib * zfac, kphib),
-            "kc_prime_kPa": summ(kcpb), "kphi_prime_kN_m3": summ(kphipb),
-            "keq_kN_m_n2": summ(keqb * zfac, keqb),
-        }
+        result["bootstrap"] = _bootstrap_over_runs(S_run, onehot, size_of, sizes, n, n_boot, seed)
         for key, (grp, name) in {"n": ("bekker", "n"), "kc_kN_m_n1": ("bekker", "kc_kN_m_n1"),
                                  "kphi_kN_m_n2": ("bekker", "kphi_kN_m_n2"),
                                  "kc_prime_kPa": ("reece", "kc_prime_kPa"),
                                  "kphi_prime_kN_m3": ("reece", "kphi_prime_kN_m3"),
                                  "keq_kN_m_n2": ("wong_keq", "keq_kN_m_n2")}.items():
-            result[grp].setdefault("std_bootstrap", {})[name] = result["bootstrap"][key]["std"]
-            result[grp].setdefault("ci95_bootstrap", {})[name] = result["bootstrap"][key]["ci95"]
-        if any((size_of == j).sum() < 2 for j in range(J)):
-            result["bootstrap"]["note"] = ("a plate size with one run contributes no run-to-run spread; "
-                                           "repeat each size to measure the variance")
+            b = result["bootstrap"].get(key) or {}
+            result[grp].setdefault("std_bootstrap", {})[name] = b.get("std")
+            result[grp].setdefault("ci95_bootstrap", {})[name] = b.get("ci95")
+        result["wong_keq"]["std_bootstrap"]["n"] = result["bekker"]["std_bootstrap"]["n"]
+        result["wong_keq"]["ci95_bootstrap"]["n"] = result["bekker"]["ci95_bootstrap"]["n"]
     return result
+
+
+def _bootstrap_over_runs(S_run, onehot, size_of, sizes, n, n_boot, seed):
+    """Seeded bootstrap of the common n, the moduli and k_eq: runs resampled with replacement
+    within each plate size. Moduli spreads are of z_ref-equivalents k z_ref^(n_b - n)
+    (docs/st_database.md, R03). Null entries, with the reason, when no size has two runs."""
+    J = len(sizes)
+    counts = [int((size_of == j).sum()) for j in range(J)]
+    out = {"n_boot": int(n_boot), "seed": int(seed), "runs_per_size": counts,
+           "method": "runs resampled with replacement within each plate size; moduli spreads (std, "
+                     "ci95) as z_ref-equivalents k z_ref^(n_b - n), z_ref = 0.05 m; std_raw: the "
+                     "moduli themselves (n and k covary, so std_raw is larger)"}
+    keys = ("n", "kc_kN_m_n1", "kphi_kN_m_n2", "kc_prime_kPa", "kphi_prime_kN_m3", "keq_kN_m_n2")
+    if max(counts) < 2:
+        out.update(dict.fromkeys(keys))
+        out["not_identifiable"] = ("no plate size has two runs: resampling runs gives no run-to-run spread; "
+                                   "repeat each size to measure the variance")
+        return out
+    rng = np.random.default_rng(seed)
+    M = np.zeros((n_boot, len(size_of)))
+    for j in range(J):
+        members = np.flatnonzero(size_of == j)
+        draws = rng.integers(0, len(members), size=(n_boot, len(members)))
+        np.add.at(M, (np.repeat(np.arange(n_boot), len(members)), members[draws].ravel()), 1.0)
+    S_boot = np.einsum("jr,br,rk->bjk", onehot, M, S_run)             # (B, J, 5)
+    nb, lnkb, lnkeqb = _bekker_from_sums(S_boot, sizes)
+    zfac = Z_REF_M ** (nb - n)    # z_ref-equivalent moduli (R03 of docs/st_database.md)
+
+    def summ(v, raw=None):
+        v = np.asarray(v, dtype=float)
+        s = {"std": float(np.std(v, ddof=1)),
+             "ci95": [float(np.percentile(v, 2.5)), float(np.percentile(v, 97.5))]}
+        if raw is not None:
+            s["std_raw"] = float(np.std(raw, ddof=1))
+        return s
+
+    keqb = np.exp(lnkeqb)
+    out.update({"n": summ(nb), "keq_kN_m_n2": summ(keqb * zfac, keqb)})
+    if J >= 2:
+        kcb, kphib, kcpb, kphipb, _, _ = _moduli_from_k(np.exp(lnkb), nb, sizes)
+        out.update({"kc_kN_m_n1": summ(kcb * zfac, kcb), "kphi_kN_m_n2": summ(kphib * zfac, kphib),
+                    "kc_prime_kPa": summ(kcpb), "kphi_prime_kN_m3": summ(kphipb)})
+    else:
+        out.update(dict.fromkeys(keys[1:5]))
+    if min(counts) < 2:
+        out["note"] = ("a plate size with one run contributes no run-to-run spread; "
+                       "repeat each size to measure the variance")
+    return out
 
 
 # =========================================================================== shear ring
@@ -687,19 +1019,22 @@ def fit_shear(runs: Sequence[tuple]) -> dict:
 # =========================================================================== tables
 PLATE_COLUMNS = ("run", "sinkage_m", "pressure_kPa")
 PLATE_SIZE_COLUMNS = ("plate_diameter_m", "plate_width_m")
+PLATE_GROUP_COLUMNS = ("test_set", "group")
+PLATE_BOUND_COLUMN = "pressure_bound_kPa"
 SHEAR_COLUMNS = ("run", "normal_pressure_kPa", "shear_displacement_m", "shear_stress_kPa")
 
 
-def _numeric(df, col, source):
-    """A column of finite numbers (no empty cells); FitError naming the column and rows."""
+def _numeric(df, col, source, allow_empty=False):
+    """A column of finite numbers; FitError naming the column and rows. Empty cells are an error,
+    or NaN with ``allow_empty``."""
     from ..table import _at, numeric_column
 
     try:
-        v = numeric_column(df, col, source, empty_hint=None)
+        v = numeric_column(df, col, source, empty_hint="if not known" if allow_empty else None)
     except InputError as exc:
         raise FitError.from_input_error(exc) from None
     empty = np.isnan(v)
-    if empty.any():
+    if empty.any() and not allow_empty:
         raise FitError(f"empty cell at {_at(empty)}: every data row needs a number", path=source, column=col)
     return v
 
@@ -721,17 +1056,178 @@ def _spread(values):
     return out
 
 
+@dataclass(frozen=True)
+class _RunData:
+    """One run of a plate table: its group, plate size [m], b [m] and curve (z [m], p [kPa],
+    optional reading bound of p [kPa])."""
+
+    run: str
+    group: Optional[str]
+    size_m: float
+    b_m: float
+    z_m: np.ndarray
+    p_kPa: np.ndarray
+    p_bound_kPa: Optional[np.ndarray]
+
+
+def _plate_runs(df, source, size_col):
+    """The runs of a plate table, in file order (FitError naming the file and column)."""
+    z = _numeric(df, "sinkage_m", source)
+    p = _numeric(df, "pressure_kPa", source)
+    size = _numeric(df, size_col, source)
+    length = (_numeric(df, "plate_length_m", source)
+              if size_col == "plate_width_m" and "plate_length_m" in df.columns else None)
+    bound = _numeric(df, PLATE_BOUND_COLUMN, source, allow_empty=True) if PLATE_BOUND_COLUMN in df.columns else None
+    if not (size > 0).all():
+        raise FitError("plate size must be > 0 m", path=source, column=size_col)
+    if not (p > 0).any():
+        raise FitError("no positive pressures in the table", path=source, column="pressure_kPa")
+    group_col = next((c for c in PLATE_GROUP_COLUMNS if c in df.columns), None)
+    groups = df[group_col].astype(str).to_numpy() if group_col else None
+    runs_col = df["run"].astype(str).to_numpy()
+    out = []
+    for run in dict.fromkeys(runs_col):
+        sel = runs_col == run
+        sz = np.unique(size[sel])
+        if len(sz) != 1:
+            raise FitError(f"run {run}: plate size changes within the run ({sz.tolist()})", path=source,
+                           column=size_col)
+        grp = None
+        if groups is not None:
+            g = list(dict.fromkeys(groups[sel]))
+            if len(g) != 1:
+                raise FitError(f"run {run} is in more than one group ({', '.join(g)})", path=source,
+                               column=group_col)
+            grp = g[0]
+        if size_col == "plate_diameter_m":
+            b = float(sz[0]) / 2.0
+        else:
+            b = float(sz[0]) if length is None else float(min(sz[0], np.unique(length[sel]).min()))
+        out.append(_RunData(run, grp, float(sz[0]), b, z[sel], p[sel], None if bound is None else bound[sel]))
+    return out, group_col
+
+
+_RUN_VALUE_KEYS = ("bernstein_k_kPa_m_n", "bernstein_n", "rmse_kPa", "r_squared", "ci95_fit", "n_se", "z0_m",
+                   "n_points", "pmax_kPa", "pmax_from", "z_max_m", "fluff", "failure", "inflection")
+
+
+def _fit_run(rd, size_col, fluff, pmax_kPa, failure):
+    """(JSON row, BernsteinFit or None, PlateRun or None) of one run; a run that cannot be fitted
+    gets null values and its reason."""
+    row = {"run": rd.run}
+    if rd.group is not None:
+        row["group"] = rd.group
+    row.update({"plate_diameter_m": rd.size_m if size_col == "plate_diameter_m" else None,
+                "plate_width_m": rd.size_m if size_col == "plate_width_m" else None, "b_m": rd.b_m})
+    try:
+        f = fit_bernstein(rd.z_m, rd.p_kPa, fluff=fluff, pmax_kPa=pmax_kPa, failure=failure,
+                          p_bound_kPa=rd.p_bound_kPa)
+    except FitError as exc:
+        row.update({"fitted": False, "reason": exc.problem, **dict.fromkeys(_RUN_VALUE_KEYS)})
+        return row, None, None
+    cut = f.failure.get("cut")
+    row.update({
+        "fitted": True,
+        "bernstein_k_kPa_m_n": f.k, "bernstein_n": f.n, "rmse_kPa": f.rmse_kPa, "r_squared": f.r_squared,
+        "ci95_fit": f.ci95(), "n_se": f.n_se, "z0_m": f.z0_m, "n_points": f.n_points,
+        "pmax_kPa": f.pmax_kPa,
+        "pmax_from": (f"failure {f.failure['kind']} (the law is fitted up to it)" if cut else
+                      "largest pressure of the fitted range"),
+        "z_max_m": f.z_max_m, "fluff": f.fluff, "failure": f.failure, "inflection": f.inflection,
+    })
+    return row, f, PlateRun(run=rd.run, b_m=rd.b_m, z_m=rd.z_m[f.range_mask], p_kPa=rd.p_kPa[f.range_mask],
+                            z0_m=f.z0_m)
+
+
+def _run_summaries(rows, fits, fluff, failure, pmax_kPa):
+    """File- or group-level records of the per-run decisions: fluff, failure, inflection."""
+    done = [(r, f) for r, f in zip(rows, fits) if f is not None]
+    rejected = {r["run"]: r["fluff"]["rejected"] for r, _ in done if r["fluff"].get("rejected")}
+    flagged = {r["run"]: r["fluff"]["flag"] for r, _ in done if r["fluff"].get("flag")}
+    failed = {r["run"]: {k: f.failure.get(k) for k in ("kind", "z_m", "p_kPa", "drop_fraction", "cut")}
+              for r, f in done if f.failure.get("detected")}
+    detected = [r["run"] for r, f in done if f.inflection.get("detected")]
+    out = {
+        "runs_not_fitted": {r["run"]: r["reason"] for r in rows if not r["fitted"]},
+        "fluff": {"mode": fluff, "runs_with_offset": sum(1 for _, f in done if f.z0_m > 0),
+                  "z0_m": {r["run"]: r["z0_m"] for r, _ in done},
+                  "rejected": rejected, "flagged": flagged,
+                  "action": (f"offset z0 fitted per run and subtracted where it lowers the RMSE by >= "
+                             f"{_pct(FLUFF_MIN_GAIN)}, unless it sits at the search bound or points below it "
+                             f"carry > {_pct(FLUFF_CONTRADICT_FRACTION)} of the largest pressure (then rejected, "
+                             "runs[].fluff.rejected)" if fluff == "auto" else
+                             "offset fitted and subtracted in every run (objections flagged)" if fluff == "fit" else
+                             "no offset fitted")},
+        "failure": {"mode": failure, "rule": FAILURE_RULE, "runs_detected": failed,
+                    "action": ("none detected" if not failed else
+                               "laws fitted up to each run's failure point; its pressure is the run's pmax"
+                               if failure == "cut" else "failures reported; laws fitted over every point")},
+        "inflection": {"runs_detected": detected,
+                       "action": ("none detected" if not detected else
+                                  "main fits span both regimes; each detected run reports both branches "
+                                  "(runs[].inflection.branches); pass --pmax to fit one regime")},
+        "fit_range": {"pmax_limit_kPa": pmax_kPa, "failure": failure},
+    }
+    return out
+
+
+def _reduce_runs(rows, fits, prepared, *, n_boot, seed, fluff, failure, pmax_kPa):
+    """Spreads, the laws over plate sizes and the summaries of a set of runs (a file or a group)."""
+    ok = [i for i, f in enumerate(fits) if f is not None]
+    done = [fits[i] for i in ok]
+    plates = [prepared[i] for i in ok]
+    b_runs = np.array([q.b_m for q in plates])
+    spread = []
+    for b in np.unique(b_runs):
+        idx = np.flatnonzero(b_runs == b)
+        spread.append({"b_m": float(b), "runs": [plates[i].run for i in idx],
+                       "bernstein_n": _spread([done[i].n for i in idx]),
+                       "bernstein_k_kPa_m_n": _spread([done[i].k for i in idx]),
+                       "rmse_kPa": _spread([done[i].rmse_kPa for i in idx])})
+    out = {"runs": rows, "spread_by_size": spread,
+           "spread_all_runs": {"bernstein_n": _spread([f.n for f in done]),
+                               "bernstein_k_kPa_m_n": _spread([f.k for f in done])}}
+    bek = fit_bekker(plates, n_boot=n_boot, seed=seed)
+    for r in rows:
+        for key, grp in (("rmse_bekker_kPa", "bekker"), ("rmse_reece_kPa", "reece"),
+                         ("rmse_wong_keq_kPa", "wong_keq")):
+            r[key] = bek[grp]["rmse_per_run_kPa"].get(r["run"])
+    out.update(bek)
+    out["bernstein_rmse_kPa"] = float(np.sqrt(sum(f.rmse_kPa ** 2 * f.n_points for f in done)
+                                              / sum(f.n_points for f in done)))
+    out["pmax_kPa"] = float(max(f.pmax_kPa for f in done))
+    out["pmax_note"] = ("largest pressure in the fitted data (a run cut at its failure point contributes its "
+                        "failure pressure); the laws must not be used above it"
+                        + (f" (fit restricted to p <= {pmax_kPa} kPa)" if pmax_kPa is not None else ""))
+    out.update(_run_summaries(rows, fits, fluff, failure, pmax_kPa))
+    return out
+
+
+#: Keys of a reduction that describe one soil (laws over plate sizes, spreads); in a file with
+#: several groups they are given per group only.
+_PER_SOIL_KEYS = ("spread_by_size", "spread_all_runs", "sizes", "bekker", "reece", "wong_keq",
+                  "size_dependence", "bootstrap", "bernstein_rmse_kPa", "pmax_kPa", "pmax_common_kPa")
+
+
 def reduce_plate_table(df, *, source=None, fluff: str = "auto", pmax_kPa: Optional[float] = None,
-                       n_boot: int = 2000, seed: int = 0) -> dict:
+                       failure: str = "cut", n_boot: int = 2000, seed: int = 0, group=None) -> dict:
     """Reduce a long plate table (``run``, plate size, ``sinkage_m``, ``pressure_kPa``).
 
     The plate size is ``plate_diameter_m`` (circular plate, b = radius) or ``plate_width_m``
     (rectangular plate, b = the smaller of ``plate_width_m`` and ``plate_length_m`` if given),
-    constant within a run. Rows of a run are taken in file order (the loading branch).
+    constant within a run. Rows of a run are taken in file order (the loading branch). An
+    optional ``pressure_bound_kPa`` column (reading bounds of digitised curves) is used by the
+    load-peak rule (:func:`detect_failure`). A ``test_set`` or ``group`` column splits the table
+    into groups (one soil state and penetrator each); ``group`` selects one.
 
-    Returns a JSON-ready dict: ``runs`` (per-run Bernstein fit), ``spread_by_size`` (mean, std,
-    95 % interval of the mean over repeated runs of one size), ``bekker``, ``reece``,
-    ``wong_keq``, ``bootstrap``, ``pmax_kPa``, ``fluff``, ``inflection``.
+    Every run gets its Bernstein fit, or null values and the reason (``runs[].reason``). What one
+    plate size cannot identify (Bekker's kc, kphi; Reece's k'c, k'phi) is null with the reason.
+
+    Returns a JSON-ready dict: ``runs``, ``spread_by_size`` (mean, std, 95 % interval of the mean
+    over repeated runs of one size), ``sizes``, ``bekker``, ``reece``, ``wong_keq``,
+    ``size_dependence``, ``bootstrap``, ``pmax_kPa``, ``fluff``, ``failure``, ``inflection``.
+    With several groups the per-soil keys are null at the top level (``not_pooled`` gives the
+    reason) and each entry of ``groups`` holds them for its group.
     """
     _require(df, PLATE_COLUMNS, source)
     size_col = next((c for c in PLATE_SIZE_COLUMNS if c in df.columns), None)
@@ -740,83 +1236,42 @@ def reduce_plate_table(df, *, source=None, fluff: str = "auto", pmax_kPa: Option
                        "plate_width_m (rectangular plate)", path=source, column="plate_diameter_m")
     if len(df) == 0:
         raise FitError("no data rows", path=source, column="run")
-    z = _numeric(df, "sinkage_m", source)
-    p = _numeric(df, "pressure_kPa", source)
-    size = _numeric(df, size_col, source)
-    length = _numeric(df, "plate_length_m", source) if (size_col == "plate_width_m" and "plate_length_m" in df.columns) else None
-    if not (size > 0).all():
-        raise FitError("plate size must be > 0 m", path=source, column=size_col)
-    if not (p > 0).any():
-        raise FitError("no positive pressures in the table", path=source, column="pressure_kPa")
-    runs_col = df["run"].astype(str).to_numpy()
-    order = list(dict.fromkeys(runs_col))
-    fits, prepared, rows = [], [], []
-    for run in order:
-        sel = runs_col == run
-        sz = np.unique(size[sel])
-        if len(sz) != 1:
-            raise FitError(f"run {run}: plate size changes within the run ({sz.tolist()})", path=source, column=size_col)
-        if size_col == "plate_diameter_m":
-            b = float(sz[0]) / 2.0
-        else:
-            b = float(sz[0]) if length is None else float(min(sz[0], np.unique(length[sel]).min()))
+    data, group_col = _plate_runs(df, source, size_col)
+    if group is not None:
+        names = list(dict.fromkeys(d.group for d in data))
+        if str(group) not in names:
+            raise FitError(f"no group {group!r}" + (f" (groups: {', '.join(map(str, names))})" if group_col
+                                                    else " (the table has no test_set or group column)"),
+                           path=source, column=group_col or "group")
+        data = [d for d in data if d.group == str(group)]
+    fitted = [_fit_run(d, size_col, fluff, pmax_kPa, failure) for d in data]
+    if not any(f is not None for _, f, _ in fitted):
+        raise FitError("no run could be fitted: " + "; ".join(f"run {r['run']}: {r['reason']}" for r, _, _ in fitted),
+                       path=source, column="pressure_kPa")
+    opts = {"n_boot": n_boot, "seed": seed, "fluff": fluff, "failure": failure, "pmax_kPa": pmax_kPa}
+    keys = list(dict.fromkeys(d.group for d in data))
+
+    def reduce(sel):
+        part = [fitted[i] for i in sel]
+        if not any(f is not None for _, f, _ in part):
+            raise FitError("no run of the group could be fitted")
+        return _reduce_runs(*map(list, zip(*part)), **opts)
+
+    if len(keys) == 1:
+        return {"group_column": group_col, "group": keys[0], **reduce(range(len(data)))}
+    rows = [r for r, _, _ in fitted]
+    out = {"group_column": group_col, "group": None, "runs": rows, **dict.fromkeys(_PER_SOIL_KEYS),
+           "not_pooled": (f"the table holds {len(keys)} groups ({group_col}: {', '.join(keys)}), each its own "
+                          "soil state or penetrator: spreads and the laws over plate sizes are fitted per "
+                          "group (groups[]); select one with --group")}
+    out.update(_run_summaries(rows, [f for _, f, _ in fitted], fluff, failure, pmax_kPa))
+    out["groups"] = []
+    for g in keys:
+        sel = [i for i, d in enumerate(data) if d.group == g]
         try:
-            f = fit_bernstein(z[sel], p[sel], fluff=fluff, pmax_kPa=pmax_kPa)
+            out["groups"].append({"group": g, **reduce(sel)})
         except FitError as exc:
-            raise FitError(f"run {run}: {exc.problem}", path=source, column="pressure_kPa") from None
-        keep = pressure_range_mask(p[sel], pmax_kPa)
-        prepared.append(PlateRun(run=run, b_m=b, z_m=z[sel][keep], p_kPa=p[sel][keep], z0_m=f.z0_m))
-        fits.append(f)
-        ci = f.ci95()
-        rows.append({
-            "run": run,
-            "plate_diameter_m": float(sz[0]) if size_col == "plate_diameter_m" else None,
-            "plate_width_m": float(sz[0]) if size_col == "plate_width_m" else None,
-            "b_m": b,
-            "bernstein_k_kPa_m_n": f.k, "bernstein_n": f.n, "rmse_kPa": f.rmse_kPa, "r_squared": f.r_squared,
-            "ci95_fit": ci, "n_se": f.n_se, "z0_m": f.z0_m, "n_points": f.n_points,
-            "pmax_kPa": f.pmax_kPa, "z_max_m": f.z_max_m,
-            "fluff": f.fluff, "inflection": f.inflection,
-        })
-    b_runs = np.array([r.b_m for r in prepared])
-    spread = []
-    for b in np.unique(b_runs):
-        idx = np.flatnonzero(b_runs == b)
-        spread.append({"b_m": float(b), "runs": [rows[i]["run"] for i in idx],
-                       "bernstein_n": _spread([fits[i].n for i in idx]),
-                       "bernstein_k_kPa_m_n": _spread([fits[i].k for i in idx]),
-                       "rmse_kPa": _spread([fits[i].rmse_kPa for i in idx])})
-    out = {"runs": rows, "spread_by_size": spread,
-           "spread_all_runs": {"bernstein_n": _spread([f.n for f in fits]),
-                               "bernstein_k_kPa_m_n": _spread([f.k for f in fits])}}
-    try:
-        bek = fit_bekker(prepared, n_boot=n_boot, seed=seed)
-    except FitError as exc:
-        raise FitError(exc.problem, path=source, column=size_col) from None
-    for r in rows:
-        r["rmse_bekker_kPa"] = bek["bekker"]["rmse_per_run_kPa"][r["run"]]
-        r["rmse_reece_kPa"] = bek["reece"]["rmse_per_run_kPa"][r["run"]]
-        r["rmse_wong_keq_kPa"] = bek["wong_keq"]["rmse_per_run_kPa"][r["run"]]
-    out.update(bek)
-    out["bernstein_rmse_kPa"] = float(np.sqrt(np.mean([f.rmse_kPa ** 2 * f.n_points for f in fits])
-                                              * len(fits) / sum(f.n_points for f in fits)))
-    out["pmax_kPa"] = float(max(f.pmax_kPa for f in fits))
-    out["pmax_note"] = ("largest pressure in the fitted data; the laws must not be used above it"
-                        + (f" (fit restricted to p <= {pmax_kPa} kPa)" if pmax_kPa is not None else ""))
-    n_off = sum(1 for f in fits if f.z0_m > 0)
-    out["fluff"] = {"mode": fluff, "runs_with_offset": n_off,
-                    "z0_m": {r["run"]: r["z0_m"] for r in rows},
-                    "action": ("offset z0 fitted per run and subtracted where it lowers the RMSE by "
-                               f">= {FLUFF_MIN_GAIN:.0%}" if fluff == "auto" else
-                               "offset fitted and subtracted in every run" if fluff == "fit" else
-                               "no offset fitted")}
-    detected = [r["run"] for r, f in zip(rows, fits) if f.inflection.get("detected")]
-    out["inflection"] = {"runs_detected": detected,
-                         "action": ("none detected" if not detected else
-                                    "main fits span both regimes; each detected run reports both "
-                                    "branches (runs[].inflection.branches); pass --pmax to fit "
-                                    "one regime")}
-    out["fit_range"] = {"pmax_limit_kPa": pmax_kPa}
+            out["groups"].append({"group": g, "runs": [rows[i] for i in sel], "not_fitted": exc.problem})
     return out
 
 
