@@ -16,6 +16,8 @@ import re
 from .errors import InputError
 
 MAX_LOCAL_WORKERS = 256
+#: how long the workers of a local:N cluster may take to start [s]
+WORKER_START_TIMEOUT_S = 120
 VALID_FORMS = ("threads", "synchronous", f"local:N (1 <= N <= {MAX_LOCAL_WORKERS})", "tcp://host:port",
                "tls://host:port", "host:port")
 
@@ -83,7 +85,13 @@ def client_for(scheduler):
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                    silence_logs=logging.ERROR)
-            return Client(cluster), cluster
+            client = Client(cluster)
+            try:
+                client.wait_for_workers(n, timeout=WORKER_START_TIMEOUT_S)   # not a cluster without workers
+            except BaseException:
+                client.close()
+                raise
+            return client, cluster
         except (OSError, RuntimeError, ValueError, TimeoutError) as exc:
             if cluster is not None:
                 cluster.close()
