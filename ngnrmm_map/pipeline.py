@@ -350,7 +350,9 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
         for spec in specs:
             prof = dict(driver="GTiff", width=grid.width, height=grid.height, count=1, dtype=spec.dtype,
                         crs=grid.crs, transform=grid.transform, nodata=spec.nodata, tiled=True,
-                        blockxsize=bs, blockysize=bs, compress="deflate", BIGTIFF="IF_SAFER")
+                        blockxsize=bs, blockysize=bs, BIGTIFF="IF_SAFER")
+            # staged uncompressed: the chunks' writes (under one lock) are copies, and the
+            # outputs are compressed once, by the COG conversion on every core
             stage = tmp_dir / ("stage-" + spec.name)
             with writing(stage):
                 ds = rasterio.open(stage, "w", **prof)

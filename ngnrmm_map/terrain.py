@@ -7,6 +7,7 @@ map is reprojected once and rasterised per chunk.
 
 from __future__ import annotations
 
+import math
 import warnings
 from pathlib import Path
 from typing import Optional
@@ -20,7 +21,13 @@ from rasterio.vrt import WarpedVRT
 from rasterio.warp import transform_bounds
 from rasterio.windows import Window
 
-from .codes import CLASS_INDEX, DEFAULT_USCS_CODES, NODATA_CODE, canonical_class, known_class_names
+from .codes import (
+    CLASS_INDEX,
+    DEFAULT_USCS_CODES,
+    NODATA_CODE,
+    canonical_class,
+    known_class_names,
+)
 from .errors import GridError, InputError, UnknownSoilClassError
 from .grid import Grid
 
@@ -67,6 +74,8 @@ class WarpedRasterSource:
             _check_overlap(src.bounds, src.crs, grid, path, layer)
             self.src_nodata = src.nodata
             self.src_dtype = src.dtypes[0]
+            self.src_shape = (src.height, src.width)
+            self.offset = _cell_offset(src.crs, src.transform, grid)
         self.shape = grid.shape
         self.ndim = 2
         self.dtype = np.dtype("int32") if categorical else np.dtype("float32")
@@ -75,6 +84,8 @@ class WarpedRasterSource:
         rows, cols = key
         r0, r1, _ = rows.indices(self.shape[0])
         c0, c1, _ = cols.indices(self.shape[1])
+        if self.offset is not None:
+            return self._read_aligned(r0, r1, c0, c1)
         window = Window(c0, r0, c1 - c0, r1 - r0)
         resampling = Resampling.nearest if self.categorical else Resampling.bilinear
         try:
@@ -87,6 +98,49 @@ class WarpedRasterSource:
         if self.categorical:
             return np.ma.filled(a.astype(np.int64), -1).astype(np.int32)
         return np.ma.filled(a.astype(np.float32), np.nan)
+
+    def _read_aligned(self, r0, r1, c0, c1):
+        """The window read directly from a source on the target grid's cells (no warping).
+
+        Cells outside the source, and cells equal to its nodata value, come back as the warped
+        read's would: NaN for fields, -1 for classes.
+        """
+        ro, co = self.offset
+        H, W = self.src_shape
+        out = np.full((r1 - r0, c1 - c0), -1 if self.categorical else np.nan,
+                      np.int32 if self.categorical else np.float32)
+        sr0, sr1 = max(r0 + ro, 0), min(r1 + ro, H)
+        sc0, sc1 = max(c0 + co, 0), min(c1 + co, W)
+        if sr1 <= sr0 or sc1 <= sc0:
+            return out
+        try:
+            with rasterio.open(self.path) as src:
+                a = src.read(1, window=Window(sc0, sr0, sc1 - sc0, sr1 - sr0))
+        except RasterioIOError as exc:
+            raise InputError(f"read failed ({exc})", path=self.path, layer=self.layer) from None
+        nodata = np.zeros(a.shape, bool) if self.src_nodata is None else \
+            (np.isnan(a) if np.isnan(self.src_nodata) else a == self.src_nodata)
+        part = out[sr0 - ro - r0:sr1 - ro - r0, sc0 - co - c0:sc1 - co - c0]
+        part[...] = a
+        part[nodata] = -1 if self.categorical else np.nan
+        return out
+
+
+def _cell_offset(src_crs, src_transform, grid: Grid):
+    """(row, col) of the target grid's first cell in a source whose cells are the grid's, or None.
+
+    A source is on the grid's cells when it has the grid's CRS, the same cell size, no rotation,
+    and an origin a whole number of cells away; it is then read without warping.
+    """
+    t, g = src_transform, grid.transform
+    if src_crs != grid.crs or t.b != 0 or t.d != 0 or g.b != 0 or g.d != 0:
+        return None
+    if not (math.isclose(t.a, g.a, rel_tol=1e-9) and math.isclose(t.e, g.e, rel_tol=1e-9)):
+        return None
+    col, row = (g.c - t.c) / t.a, (g.f - t.f) / t.e
+    if abs(col - round(col)) > 1e-6 or abs(row - round(row)) > 1e-6:
+        return None
+    return int(round(row)), int(round(col))
 
 
 def raster_layer(path, grid: Grid, layer: str, chunks: int, categorical=False) -> da.Array:

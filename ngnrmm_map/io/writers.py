@@ -100,10 +100,10 @@ def to_cog(tmp_tif: Path, dst: Path, spec: OutputSpec, grid: Grid):
 
 
 def estimate_output_bytes(grid: Grid, specs) -> int:
-    """An upper bound of the disk space a run needs [bytes]: uncompressed COGs with overviews
-    (a third more), plus the largest staged file beside them while it is converted."""
+    """An upper bound of the disk space a run needs [bytes]: the uncompressed staged outputs,
+    and the COGs (uncompressed with overviews, a third more) written beside them."""
     sizes = [grid.width * grid.height * np.dtype(s.dtype).itemsize for s in specs]
-    return int(sum(sizes) * 4 / 3 + max(sizes, default=0)) + 2**20
+    return int(sum(sizes) * (1 + 4 / 3)) + 2**20
 
 
 def check_free_space(folder: Path, need: int):
