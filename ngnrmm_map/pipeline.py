@@ -311,10 +311,13 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
     with ResultFolder(out_dir, known=RUN_FILES, overwrite=overwrite, inputs=inputs, what="run") as folder:
         check_free_space(folder.path, estimate_output_bytes(grid, specs))
         timings["setup_s"] = time.perf_counter() - t0
+        block_fn = _io_block if io_only else _model_block
+        kw = dict(db=db, gear=gear, options=model_opts, paths=paths, vehicle=run.vehicle)
+        timings["compile_s"] = warm_up(block_fn, progress, **kw)
         stack = da.map_blocks(
-            _io_block if io_only else _model_block, layers["uscs"], layers["moisture"], layers["density"],
-            layers["temperature"], layers["layer_depth"], grade, db=db, gear=gear, options=model_opts, paths=paths,
-            vehicle=run.vehicle, dtype=np.float32, new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
+            block_fn, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
+            layers["layer_depth"], grade, **kw, dtype=np.float32, meta=np.empty((0, 0, 0), np.float32),
+            new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
         stats = _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progress, timings)
         summary = run_manifest.summary(stats)
         if skipped_ext:
@@ -337,6 +340,27 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
         with writing(tmp_dir / "manifest.json"):
             folder.commit(names, manifest)
     return manifest
+
+
+def warm_up(block_fn, progress=False, **kw) -> float:
+    """Run the model on one cell so that its kernels compile before the chunks start [s].
+
+    numba compiles the kernels on the first run after an install (about 15-20 s) and caches them
+    beside the package; later runs load them in a fraction of a second. With ``progress`` a note
+    says so when compiling takes longer than a second.
+    """
+    t0 = time.perf_counter()
+    note = threading.Timer(1.0, lambda: print("compiling the model kernels (once after an install) ...",
+                                              file=sys.stderr, flush=True))
+    if progress:
+        note.start()
+    try:
+        def one(v, dtype=np.float32):
+            return np.full((1, 1), v, dtype)
+        block_fn(one(codes.CLASS_INDEX["SM"], np.uint8), one(10.0), one(1.5), one(20.0), one(10.0), one(0.0), **kw)
+    finally:
+        note.cancel()
+    return time.perf_counter() - t0
 
 
 def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progress, timings):
