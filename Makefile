@@ -41,6 +41,10 @@ validate-cmu: $(STAMP)  ## validate the model on the CMU sandbox smooth-wheel tr
 	$(BIN)/ngnrmm-map validate out/cmu/cmu_beta45.csv --json docs/validation-cmu-sandbox/beta0_45.json \
 	  --report docs/validation-cmu-sandbox/beta0_45 --steps 3 --bootstrap 100 --permutations 999 --overwrite
 
+.PHONY: bendix
+bendix: $(STAMP)  ## fit the Bendix 1968 load-penetration tests per group (needs ../shared/data): docs/bendix-1968-fits.json
+	$(BIN)/python scripts/bendix_fits.py --data ../shared/data/bendix-1968 --out docs/bendix-1968-fits.json --markdown
+
 .PHONY: compare
 compare: $(STAMP)  ## map the sample theatre with both soil models and compare them (out/sample_compare)
 	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/sample --overwrite --quiet
