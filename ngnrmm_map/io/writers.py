@@ -90,13 +90,23 @@ def blocksize(chunks):
     return 256
 
 
+#: Codec of the float outputs: DEFLATE (every GDAL, hence every QGIS, reads it) with the
+#: floating-point predictor at level 3. Measured on a 4096^2 speed map (docs/scaling.md): 42 %
+#: smaller than plain DEFLATE and 30 % less CPU; ZSTD is 20 % cheaper still but not in every
+#: GDAL build. Class rasters keep plain DEFLATE (no predictor: their runs of equal codes
+#: compress well as they are).
+FLOAT_CODEC = {"COMPRESS": "DEFLATE", "PREDICTOR": "YES", "LEVEL": "3"}
+
+
 def to_cog(tmp_tif: Path, dst: Path, spec: OutputSpec, grid: Grid):
+    """Convert a staged GeoTIFF to a COG: tiled, compressed on every core, with overviews."""
     # 256-px tiles for small theatres so that they still get an overview level
     block = 256 if max(grid.shape) <= 4096 else 512
+    codec = FLOAT_CODEC if spec.dtype.startswith("float") else {"COMPRESS": "DEFLATE"}
     with rasterio.Env(GDAL_CACHEMAX=COG_CACHE_MB * 2**20):
-        rio_copy(str(tmp_tif), str(dst), driver="COG", COMPRESS="DEFLATE", BLOCKSIZE=block,
-                 OVERVIEWS="AUTO", RESAMPLING=spec.resampling, OVERVIEW_RESAMPLING=spec.resampling,
-                 BIGTIFF="IF_SAFER", NUM_THREADS="ALL_CPUS")
+        rio_copy(str(tmp_tif), str(dst), driver="COG", BLOCKSIZE=block, OVERVIEWS="AUTO",
+                 RESAMPLING=spec.resampling, OVERVIEW_RESAMPLING=spec.resampling, BIGTIFF="IF_SAFER",
+                 NUM_THREADS="ALL_CPUS", **codec)
 
 
 def estimate_output_bytes(grid: Grid, specs) -> int:
