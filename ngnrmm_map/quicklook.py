@@ -20,22 +20,26 @@ def _read_small(path: Path, max_side=800):
 
 
 def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None = None):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # a bare Figure on the Agg canvas: no pyplot state, no layout solver (a fixed layout is
+    # a third of the cost of drawing with constrained_layout)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.figure import Figure
 
     go, b = _read_small(folder / "go_nogo.tif")
     smg, _ = _read_small(folder / "speed_made_good_kph.tif")
     lf, _ = _read_small(folder / "limiting_factor.tif")
     ext = (b.left, b.right, b.bottom, b.top)
-    fig, axes = plt.subplots(1, 3, figsize=(16, 5.2), constrained_layout=True)
+    fig = Figure(figsize=(16, 5.2))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 3)
+    fig.subplots_adjust(left=0.05, right=0.93, bottom=0.1, top=0.88, wspace=0.5)
     cm = ListedColormap(["#d7191c", "#1a9641"])
     im = axes[0].imshow(go, cmap=cm, vmin=-0.5, vmax=1.5, extent=ext, interpolation="nearest")
     cb = fig.colorbar(im, ax=axes[0], ticks=[0, 1], shrink=0.8)
     cb.ax.set_yticklabels(["NOGO", "GO"])
     gf = float(np.ma.mean(go == 1)) if go.count() else float("nan")
-    axes[0].set_title(f"GO/NOGO (GO {100 * gf:.1f}% of mapped cells)")
+    axes[0].set_title(f"GO/NOGO (GO on {100 * gf:.1f}%)")
     im = axes[1].imshow(smg, cmap="viridis", extent=ext, interpolation="nearest")
     fig.colorbar(im, ax=axes[1], label="km/h", shrink=0.8)
     axes[1].set_title("speed made good")
@@ -53,4 +57,3 @@ def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None
     axes[0].set_ylabel("northing [m]")
     fig.suptitle(title)
     fig.savefig(png, dpi=90, metadata={"run_id": run_id} if run_id else None)
-    plt.close(fig)
