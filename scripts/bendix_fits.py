@@ -113,14 +113,14 @@ def markdown(summary: dict) -> str:
                      f"| {r['n_ci95_fit'][0]:.3f}-{r['n_ci95_fit'][1]:.3f} | {r['rmse_kPa']:.1f} | {r['pmax_kPa']:.1f} "
                      f"| {ftxt} | {r['fluff']} | {w['n']:.3f}, {w['k_kPa_m_n']:.0f}, {w['rmse_kPa']:.1f} |")
     lines += ["", "| group | sizes (runs) | common n (boot. std) | kc | kphi | k_eq | RMSE common n / per size / "
-              "per run kPa | n by size (mean +- std; fit 95 %) | n size-dependent | database row |",
+              "per run kPa | n by size: runs' mean +- std; joint fit (95 %) | n size-dependent | database row |",
               "|" + " --- |" * 10]
     for g in summary["groups"]:
         lof = g["lack_of_fit"]
         sizes = ", ".join(f"{2000 * s['b_m']:.1f} mm ({len(s['runs'])})" for s in g["sizes"])
         nbs = "; ".join(f"{2000 * s['b_m']:.1f} mm: {s['n_mean']:.3f}"
                         + (f" +- {s['n_std']:.3f}" if s["n_std"] is not None else "")
-                        + f" ({s['ci95_fit'][0]:.3f}-{s['ci95_fit'][1]:.3f})" for s in g["n_by_size"])
+                        + f"; {s['n_fit']:.3f} ({s['ci95_fit'][0]:.3f}-{s['ci95_fit'][1]:.3f})" for s in g["n_by_size"])
         basis = g["database_row_basis"]["values"]
         lines.append(f"| {g['group']} | {sizes} | {g['n_common']:.3f} ({f(g['n_common_std_bootstrap'], '.3f')}) "
                      f"| {f(g['kc_kN_m_n1'], '.4g')} | {f(g['kphi_kN_m_n2'], '.4g')} | {g['keq_kN_m_n2']:.4g} "
