@@ -18,7 +18,13 @@ Methods
 - **Fluff offset (regime A of the seed [4]).** A sinkage offset z0 >= 0 before the soil carries
   load is found by a one-dimensional search that minimises the pressure RMSE of the weighted fit;
   in ``fluff="auto"`` mode it is kept only if it lowers the RMSE by at least
-  :data:`FLUFF_MIN_GAIN` (5 %), otherwise z0 = 0. Points at z <= z0 are predicted as p = 0.
+  :data:`FLUFF_MIN_GAIN` (5 %) and :func:`fluff_offset_objection` finds it neither contradicted
+  by loaded points below it, nor at the search bound, nor unobserved; otherwise z0 = 0 and the
+  reason is recorded. Points at z <= z0 are predicted as p = 0.
+- **Failure (regime C [4]; general and local shear failure [6]).** :func:`detect_failure` finds
+  a load peak (a running maximum followed by a drop beyond the points' noise margins) or, without
+  one, a load plateau. By default the law is fitted up to the failure point, whose pressure is
+  the run's pmax.
 - **Inflection (regimes B to C [4]).** The curve is binned in ln z and a continuous two-segment
   line (hinge) is fitted to ln p vs ln z. An inflection is reported when the local slope changes
   by at least :data:`INFLECTION_MIN_SLOPE_CHANGE` and the hinge removes at least
@@ -31,6 +37,10 @@ Methods
   from k_j = kc/b_j + kphi (exact for two sizes, least squares for more). Reece [3]:
   k_j b_j^n = k'c + k'phi b_j. Wong's equivalent k: one width-independent k_eq with the common n,
   from the same weighted regression with a single intercept.
+- **One plate size.** The common n and Wong's k_eq are identified; kc, kphi (and Reece's k'c,
+  k'phi) are null, with the reason.
+- **Size dependence of n.** Per-size n against the run-to-run spread of n, and the lack of fit
+  of one n for all sizes (pressure RMSE of one law, one law per size, one law per run).
 - **Confidence intervals.** (a) From the weighted fit covariance (delta method); these treat
   the points of a curve as independent and so understate the uncertainty of densely sampled,
   autocorrelated curves. (b) A seeded bootstrap over runs, resampling runs with replacement
@@ -55,6 +65,9 @@ References
     pressures"; CDT bevameter tables (Bekker-Wong and Wong Keq methods).
 [5] Janosi, Z., Hanamoto, B. (1961). The analytical determination of drawbar pull as a function
     of slip for tracked vehicles in deformable soils. Proc. 1st ISTVS Conference, Turin.
+[6] Vesic, A.S. (1973). Analysis of ultimate loads of shallow foundations. Journal of the Soil
+    Mechanics and Foundations Division, ASCE 99(SM1), 45-73 (general, local and punching shear
+    failure).
 """
 
 from __future__ import annotations
@@ -343,8 +356,10 @@ def _log_slope(z, p, idx):
     """Unweighted least-squares slope of ln p on ln z over the points ``idx`` (z, p > 0), and
     the sum of squares of ln z about its mean (0: no slope)."""
     idx = idx[(z[idx] > 0) & (p[idx] > 0)]
+    if len(idx) < 2:
+        return np.nan, 0.0
     x, y = np.log(z[idx]), np.log(p[idx])
-    sxx = float(((x - x.mean()) ** 2).sum()) if len(idx) > 1 else 0.0
+    sxx = float(((x - x.mean()) ** 2).sum())
     return (float(((x - x.mean()) * (y - y.mean())).sum() / sxx) if sxx > 0 else np.nan), sxx
 
 
@@ -398,6 +413,8 @@ def detect_failure(z, p, p_bound_kPa=None) -> dict:
     z = np.asarray(z, dtype=float)
     p = np.asarray(p, dtype=float)
     pmax = float(p.max())
+    if not pmax > 0:
+        return {"detected": False, "reason": "no positive pressure"}
     floor = FAILURE_P_FLOOR * pmax
     u = 2.0 * point_scatter(z, p, floor) * np.abs(p)
     if p_bound_kPa is not None:
@@ -454,12 +471,11 @@ def detect_failure(z, p, p_bound_kPa=None) -> dict:
 FAILURE_RULE = (
     f"load peak: a new running maximum of the pressure (>= {_pct(FAILURE_P_FLOOR)} of the run's largest) such "
     f"that the points after it at >= {_pct(PEAK_MIN_SPAN)} more sinkage, before the pressure regains it (by its "
-    f"margin u), are >= "
-    f"{PEAK_MIN_POINTS} and their median lies >= {_pct(PEAK_MIN_DROP)} below it and by more than the two points' "
-    f"combined margin (u = the reading bound, else 2 s p, s the curve's robust relative point scatter); else a "
-    f"load plateau: the first point from which the log slope d ln p/d ln z over {_pct(PLATEAU_SPAN)} more "
-    f"sinkage, plus twice its standard error, is below {PLATEAU_MAX_SLOPE} and >= {PLATEAU_MIN_SLOPE_FALL} below "
-    f"the log slope before it")
+    f"margin u), are >= {PEAK_MIN_POINTS} and their median lies >= {_pct(PEAK_MIN_DROP)} below it and by more "
+    f"than the two points' combined margin (u = the reading bound, else 2 s p, s the curve's robust relative "
+    f"point scatter); else a load plateau: the first point from which the log slope d ln p/d ln z over "
+    f"{_pct(PLATEAU_SPAN)} more sinkage, plus twice its standard error, is below {PLATEAU_MAX_SLOPE} and >= "
+    f"{PLATEAU_MIN_SLOPE_FALL} below the log slope before it")
 
 
 def detect_inflection(z, p, z0=0.0):
@@ -605,7 +621,7 @@ def fit_bernstein(z_m, p_kPa, *, fluff: str = "auto", pmax_kPa: Optional[float] 
         raise ValueError(f"failure must be one of {FAILURE_MODES}, not {failure!r}")
     if not (p > 0).any():
         raise FitError("no positive pressures")
-    keep = fitted_range_mask(z, p, pmax_kPa, failure, bound)
+    keep = fitted_range(z, p, pmax_kPa, failure, bound)
     fail = keep.failure
     z, p = z[keep.mask], p[keep.mask]
     if (p > 0).sum() < MIN_POINTS:
@@ -637,7 +653,7 @@ class FittedRange:
     failure: dict
 
 
-def fitted_range_mask(z, p, pmax_kPa=None, failure: str = "cut", p_bound_kPa=None) -> FittedRange:
+def fitted_range(z, p, pmax_kPa=None, failure: str = "cut", p_bound_kPa=None) -> FittedRange:
     """The fitted range of a loading curve: the points up to ``pmax_kPa``
     (:func:`pressure_range_mask`), then, with ``failure="cut"``, up to and including the failure
     point :func:`detect_failure` finds in them. ``failure`` (JSON) records the detection and
@@ -1210,14 +1226,14 @@ def _run_summaries(rows, fits, fluff, failure, pmax_kPa):
     failed = {r["run"]: {k: f.failure.get(k) for k in ("kind", "z_m", "p_kPa", "drop_fraction", "cut")}
               for r, f in done if f.failure.get("detected")}
     detected = [r["run"] for r, f in done if f.inflection.get("detected")]
-    out = {
+    return {
         "runs_not_fitted": {r["run"]: r["reason"] for r in rows if not r["fitted"]},
         "fluff": {"mode": fluff, "runs_with_offset": sum(1 for _, f in done if f.z0_m > 0),
                   "z0_m": {r["run"]: r["z0_m"] for r, _ in done},
                   "rejected": rejected, "flagged": flagged,
                   "action": (f"offset z0 fitted per run and subtracted where it lowers the RMSE by >= "
-                             f"{_pct(FLUFF_MIN_GAIN)}, unless it sits at the search bound or points below it "
-                             f"carry > {_pct(FLUFF_CONTRADICT_FRACTION)} of the largest pressure (then rejected, "
+                             f"{_pct(FLUFF_MIN_GAIN)}, unless loaded points below it contradict it, it sits at "
+                             "the search bound or no unloaded point observes it (then rejected, "
                              "runs[].fluff.rejected)" if fluff == "auto" else
                              "offset fitted and subtracted in every run (objections flagged)" if fluff == "fit" else
                              "no offset fitted")},
@@ -1231,7 +1247,6 @@ def _run_summaries(rows, fits, fluff, failure, pmax_kPa):
                                   "(runs[].inflection.branches); pass --pmax to fit one regime")},
         "fit_range": {"pmax_limit_kPa": pmax_kPa, "failure": failure},
     }
-    return out
 
 
 def _reduce_runs(rows, fits, prepared, *, n_boot, seed, fluff, failure, pmax_kPa):
