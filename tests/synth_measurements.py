@@ -4,8 +4,12 @@ differs in one mechanism, plus measurement noise.
 The hidden truths are written here in forms that differ from the catalogue's terms (a stiffness
 that falls with |slip| rather than an exponent that grows, a linear rise of stiffness with pass
 number rather than a power law, an exponential strength loss above saturation 0.7 rather than a
-linear ramp, a hyperbolic friction loss above 20 % slope, a stiffness that follows tire pressure),
-so no test passes by knowing its own answer.
+linear ramp, a hyperbolic friction loss above 20 % slope, a stiffness that follows tire pressure,
+a shear strength that falls with temperature, a hyperbolic strength loss above 16 % moisture, a
+global misfit of stiffness and strength), so no test passes by knowing its own answer.
+
+``CLASSES`` are the attribution classes of ``docs/validation-method.md``: a truth, the
+conditions it is measured under, and the answer ``validate`` should give.
 """
 
 from __future__ import annotations
@@ -19,21 +23,46 @@ from ngnrmm_map.model import evaluate_cells
 from ngnrmm_map.table import prepare_rows
 
 
-def conditions(n=160, seed=0, confound=False):
+#: explicit soils of the tables without a dry density (n, kc, kphi, c, phi, K)
+EXPLICIT_SOILS = ((0.9, 12.0, 900.0, 3.0, 30.0, 0.02), (0.7, 25.0, 1400.0, 6.0, 26.0, 0.025),
+                  (1.1, 5.0, 2200.0, 1.5, 33.0, 0.015))
+
+
+def conditions(n=160, seed=0, confound=False, proxy=None, density=True):
+    """Test conditions, ``n`` rows in groups of 4 (``test_id``).
+
+    ``confound``: slope rises with slip; ``proxy="passes_follow_slip"`` / ``"slip_follows_passes"``:
+    pass number and slip move together (r about 0.8), one of them noisily; ``density=False``:
+    explicit soil parameters and a moisture content, no USCS class and no dry density.
+    """
     rng = np.random.default_rng(seed)
     uscs = rng.choice(["SM", "SC", "ML", "CL"], n)
     moist = np.where(np.isin(uscs, ["SM", "SC"]), rng.uniform(6, 22, n), rng.uniform(12, 38, n))
     slip = rng.uniform(0.02, 0.7, n)
     slope = rng.uniform(0, 40, n)
+    passes = rng.integers(1, 6, n)
     if confound:  # a slope-climb series: slip rises with slope
         slope = 5 + 50 * slip + rng.normal(0, 1.5, n)
-    return pd.DataFrame({
+    if proxy == "passes_follow_slip":       # later passes were driven at higher slip, noisily
+        passes = np.clip(np.round(1 + 4 * (slip - 0.02) / 0.68 + rng.normal(0, 0.8, n)), 1, 5).astype(int)
+    elif proxy == "slip_follows_passes":    # slip set by the pass schedule, noisily
+        slip = np.clip(0.02 + 0.68 * (passes - 1) / 4 + rng.normal(0, 0.19, n), 0.02, 0.75)
+    df = pd.DataFrame({
         "test_id": [f"t{i // 4}" for i in range(n)],
         "uscs": uscs, "moisture_pct": moist, "dry_density_g_cm3": rng.uniform(1.25, 1.6, n),
         "wheel_radius_m": 0.33, "wheel_width_m": 0.22, "tire_deflection_m": 0.01, "lug_fraction": 0.5,
         "load_N": rng.uniform(2500, 5000, n), "slip": slip, "slope_pct": slope,
-        "pass_number": rng.integers(1, 6, n), "tire_pressure_kPa": rng.uniform(100, 250, n),
+        "pass_number": passes, "tire_pressure_kPa": rng.uniform(100, 250, n),
+        "temperature_C": rng.uniform(5, 35, n),
     })
+    if not density:
+        soil = np.array(EXPLICIT_SOILS)[rng.integers(0, len(EXPLICIT_SOILS), n)]
+        df = df.drop(columns=["uscs", "dry_density_g_cm3"])
+        for j, c in enumerate(("soil_n", "soil_kc_kN_m_n1", "soil_kphi_kN_m_n2", "soil_c_kPa", "soil_phi_deg",
+                               "soil_K_m")):
+            df[c] = soil[:, j]
+        df["moisture_pct"] = rng.uniform(5, 35, n)
+    return df
 
 
 def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1):
@@ -55,6 +84,15 @@ def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1):
             smult = 1.0 / (1.0 + 2.5 * magnitude * np.clip(cov["slope_pct"] / 100 - 0.2, 0, None))
         elif effect == "hidden":
             kmult = (cov["tire_pressure_kPa"] / 175.0) ** (-1.2 * magnitude)
+        elif effect == "warm":          # strength falls with temperature (no catalogued term)
+            smult = 1.0 / (1.0 + 0.025 * magnitude * (cov["temperature_C"] - 5.0))
+        elif effect == "wet_pct":       # hyperbolic loss above 16 % moisture, no density needed
+            kmult = smult = 1.0 / (1.0 + 0.12 * magnitude * np.clip(cov["moisture_pct"] - 16.0, 0, None))
+        elif effect == "bias":          # the soil parameters are off by a factor everywhere
+            kmult, smult = kmult * 0.5 ** magnitude, smult * 1.25 ** magnitude
+        elif effect == "bias_passes":
+            kmult = 0.5 ** magnitude * (1.0 + 0.35 * magnitude * (cov["pass_number"] - 1))
+            smult = smult * 1.25 ** magnitude
         s = dataclasses.replace(s, k1=s.k1 * kmult, k2=s.k2 * kmult, c=s.c * smult,
                                 phi=np.arctan(np.tan(s.phi) * smult))
         o = evaluate_cells(s, gear, grade, slip=slip)
@@ -66,3 +104,44 @@ def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1):
     res["drawbar_pull_N"] = out["drawbar_pull_N"] + 0.015 * noise * df["load_N"] * rng.standard_normal(len(df))
     res["motion_resistance_coef"] = out["motion_resistance_coef"] + 0.004 * noise * rng.standard_normal(len(df))
     return res
+
+
+#: attribution classes: name -> (conditions keywords, truth, magnitude, right (cause, covariate));
+#: covariate None: any; a tuple of causes: any of them is right
+CLASSES = {
+    "control": ({}, "none", 1.0, ("none", None)),
+    "control_confounded": ({"proxy": "passes_follow_slip"}, "none", 1.0, ("none", None)),
+    "global_bias": ({}, "bias", 1.0, ("calibration", None)),
+    "bias_plus_passes": ({}, "bias_passes", 1.0, ("multi_pass", "pass_number")),
+    "outside_tire_pressure": ({}, "hidden", 1.0, ("unexplained", "tire_pressure_kPa")),
+    "outside_temperature": ({}, "warm", 1.0, ("unexplained", "temperature_C")),
+    "proxy_truth_slip": ({"proxy": "passes_follow_slip"}, "slip_stiffness", 1.0, ("slip_sinkage", "slip")),
+    "proxy_truth_passes": ({"proxy": "slip_follows_passes"}, "passes", 0.7, ("multi_pass", "pass_number")),
+    "moisture_no_density": ({"density": False}, "wet_pct", 1.0, ("moisture_weakening", "moisture_pct")),
+    "slip": ({}, "slip_stiffness", 1.0, ("slip_sinkage", "slip")),
+    "passes": ({}, "passes", 0.7, ("multi_pass", "pass_number")),
+    "wet": ({}, "wet", 1.0, ("moisture_weakening", None)),
+    "steep": ({}, "steep", 1.0, ("slope_degradation", "slope_pct")),
+}
+#: classes whose truth is no catalogued mechanism: naming one is a wrong cause
+NO_MECHANISM = ("control", "control_confounded", "global_bias", "outside_tire_pressure", "outside_temperature")
+
+
+def make_class(name, seed, db, n=160, noise=0.75):
+    """The measurement table of one class for one seed (160 rows, 3 % sinkage noise)."""
+    kw, effect, mag, _ = CLASSES[name]
+    return hidden_truth(conditions(n, seed, **kw), db, effect, magnitude=mag, noise=noise, seed=seed + 1000)
+
+
+def judge(name, finding) -> str:
+    """'right', 'wrong' (a wrong named cause: a mechanism, or calibration where it is not the
+    cause), or 'honest' (none, unexplained, ambiguous, or a right cause on another covariate)."""
+    cause, covariate = CLASSES[name][3]
+    got = finding["cause"]
+    if got == cause and (covariate is None or finding.get("covariate") == covariate):
+        return "right"
+    if got in ("none", "unexplained", "ambiguous"):
+        return "honest"
+    if got == cause:
+        return "honest"
+    return "wrong"

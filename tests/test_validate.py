@@ -18,7 +18,11 @@ from synth_measurements import conditions, hidden_truth
 DB = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
 
 
-# (hidden effect, rows, magnitude, noise, seed, confounded slip~slope) -> expected cause, covariate
+# (hidden effect, rows, magnitude, noise, seed, confounded slip~slope) -> expected cause, covariate.
+# Where slope rises with slip (confounded), the two covariates may honestly be told apart or not:
+# ``ambiguous`` naming exactly those two is accepted, never another cause. At the detection limit
+# (half the effect, twice the noise, 80 rows) the mean softening alone may be all that generalises:
+# ``calibration`` is then accepted, never another mechanism.
 CASES = [
     ("slip_stiffness", 160, 1.0, 1.0, 0, False, "slip_sinkage", "slip"),
     ("slip_stiffness", 80, 0.5, 2.0, 5, False, "slip_sinkage", "slip"),
@@ -39,8 +43,18 @@ def test_hidden_effect_is_named_with_heldout_gain(effect, n, mag, noise, seed, c
     df = hidden_truth(conditions(n, seed, confound=confound), DB, effect, magnitude=mag, noise=noise, seed=seed + 100)
     r, _ = validate_frame(df, db=DB, n_perm=99, n_boot=0, seed=seed)
     f = r["finding"]
-    assert (f["cause"], f["covariate"]) == (cause, covariate), (f, r["candidates"])
     assert f["significant"]
+    if confound and f["cause"] == "ambiguous":
+        assert set(f["covariates"]) == {"slip", "slope_pct"} and r["extension"] is None, f
+        return
+    if mag < 1 and noise > 1 and f["cause"] == "calibration":
+        assert r["calibration"]["gain"] > 0.03 and r["extension"] is None, f
+        return
+    assert (f["cause"], f["covariate"]) == (cause, covariate), (f, r["candidates"])
+    scan = {c["name"]: c for c in r["covariate_scan"]}
+    assert scan[covariate]["heldout_gain"] > 0.1 and scan[covariate]["p_value"] < 0.05   # the covariate's term
+    if cause == "unexplained":
+        return
     gains = [g["relative_gain"] for g in r["gain"].values()]
     assert max(gains) > 0.1, r["gain"]            # a real held-out improvement on some quantity
     for g in r["gain"].values():
@@ -80,7 +94,9 @@ def test_cli_validate_writes_json_report_and_model_config_used_by_run_and_predic
                                  "--folds", "4", "--permutations", "99", "--bootstrap", "8"], catch_exceptions=False)
     assert r.exit_code == 0, r.output
     j = json.loads(out_json.read_text())
-    assert set(j) >= {"n_rows", "quantities", "finding", "extension", "gain", "model_config"}
+    assert set(j) >= {"n_rows", "quantities", "finding", "extension", "gain", "model_config", "calibration",
+                      "covariate_scan", "candidates"}
+    assert all(set(c) == {"name", "heldout_gain", "p_value"} for c in j["covariate_scan"])
     assert j["n_rows"] == 120
     q = j["quantities"]["sinkage_m"]
     assert set(q) >= {"n", "rmse", "bias", "r2", "top_covariates"}
@@ -93,7 +109,11 @@ def test_cli_validate_writes_json_report_and_model_config_used_by_run_and_predic
     assert (rep / "residuals_vs_covariates.png").exists()
     model_cfg = rep / "extended_model.yaml"
     m = yaml.safe_load(model_cfg.read_text())
-    assert m["model"]["extensions"][0]["name"] == "moisture_weakening"
+    names = [e["name"] for e in m["model"]["extensions"]]
+    # the calibration, when there is one, is a model term of its own, before the mechanism
+    assert names == (["calibration"] if j["calibration"] else []) + ["moisture_weakening"]
+    if j["calibration"]:
+        assert m["model"]["extensions"][0]["parameters"] == j["calibration"]["parameters"]
 
     # predict with the extended model reproduces the held-out improvement on the same rows
     pred_base, pred_ext = tmp_path / "pb.csv", tmp_path / "pe.csv"

@@ -1,7 +1,10 @@
 """Named, parameterised model terms: the catalogue of mechanisms that ``validate`` can find.
 
 Each mechanism changes the baseline Simple Terramechanics model in one physical way, is driven by
-one covariate, and names the quantities it changes. ``evaluate_cells`` applies a list of
+one covariate (``covariate``; ``covariates`` lists every covariate it can use, e.g.
+``moisture_weakening`` on saturation or, without a dry density, on the moisture content), and
+names the quantities it changes. ``calibration`` is not a mechanism either: a global stiffness
+and shear-strength multiplier, the recalibration ``validate`` fits before it looks for a cause. ``evaluate_cells`` applies a list of
 extension specs (``{"name": ..., "parameters": {...}}``) identically in table mode and in the
 raster pipeline, so an extension found by ``validate`` is used by ``run`` unchanged.
 
@@ -23,6 +26,9 @@ References
 [4] McCullough et al. (seed): "all predictions degrade after 20 %" slope.
 [5] Bekker, M.G. (1969). Introduction to Terrain-Vehicle Systems (bulldozing resistance grows
     with the square of sinkage).
+[6] Wong (2008) sec. 2.4-2.5: pressure-sinkage and shear parameters are measured in situ
+    (bevameter) and carry scatter of tens of percent; a recalibration scales the stiffness k of
+    the p-z law and the shear strength (c, tan phi) of the Mohr-Coulomb envelope.
 """
 
 from __future__ import annotations
@@ -43,6 +49,24 @@ class Mechanism:
     doc: str
     stage: str = "pre"                  # "pre": soil before the wheel solve; "post": added resistance
     fixed: dict = field(default_factory=dict)
+    #: other covariates the term can be driven by: {covariate: (parameters, bounds, initial)};
+    #: the parameters of every form together are the term's config parameters
+    alternatives: dict = field(default_factory=dict)
+    #: the parameters of the term on its own covariate (default: all)
+    own_parameters: tuple[str, ...] = ()
+
+    @property
+    def covariates(self) -> tuple[str, ...]:
+        """Every covariate the term can use, its own first."""
+        return (self.covariate, *self.alternatives)
+
+    def form(self, covariate: str | None = None):
+        """(parameters, bounds, initial) of the term driven by ``covariate`` (default: its own)."""
+        if covariate is not None and covariate != self.covariate:
+            return self.alternatives[covariate]
+        idx = [j for j, p in enumerate(self.parameters) if not self.own_parameters or p in self.own_parameters]
+        return (tuple(self.parameters[j] for j in idx), tuple(self.bounds[j] for j in idx),
+                tuple(self.initial[j] for j in idx))
 
 
 WHEEL_QUANTITIES = ("sinkage_m", "motion_resistance_coef", "drawbar_pull_N", "dp_coef", "torque_Nm",
@@ -51,23 +75,39 @@ TRACTION_QUANTITIES = ("drawbar_pull_N", "dp_coef", "torque_Nm", "max_slope_pct"
 RESISTANCE_QUANTITIES = ("motion_resistance_coef", "drawbar_pull_N", "dp_coef", "torque_Nm", "max_slope_pct",
                          "go", "speed_kph")
 
+
 CATALOGUE: dict[str, Mechanism] = {m.name: m for m in (
     Mechanism("slip_sinkage", "slip", WHEEL_QUANTITIES, ("n1_drive", "n1_brake"), ((-0.5, 3.0), (-0.5, 3.0)),
               (0.1, 0.1), "Ding et al. 2011; Lyasko 2010",
-              "sinkage exponent grows with slip: n_eff = n + n1_drive max(i,0) + n1_brake max(-i,0)"),
+              "sinkage exponent grows with slip: n_eff = n + n1_drive max(i,0) + n1_brake max(-i,0)",
+              alternatives={"abs_slip": (("n1_drive", "n1_brake"), ((-0.5, 3.0), (-0.5, 3.0)), (0.1, 0.1))}),
     Mechanism("multi_pass", "pass_number", WHEEL_QUANTITIES, ("a",), ((-0.9, 3.0),), (0.2,),
               "Wong 2008 (repetitive loading)",
               "soil stiffness changes with pass number p: k_eff = k p^a (a > 0 stiffening)"),
-    Mechanism("moisture_weakening", "saturation", WHEEL_QUANTITIES, ("loss", "threshold"),
-              ((0.0, 0.99), (0.3, 0.98)), (0.5, 0.7), "Wong 2008; seed (saturation as the strength transition)",
-              "above the threshold saturation S_t, k, c and tan(phi) fall linearly to (1 - loss) at S = 1"),
+    Mechanism("moisture_weakening", "saturation", WHEEL_QUANTITIES, ("loss", "threshold", "threshold_pct"),
+              ((0.0, 0.99), (0.3, 0.98), (1.0, 80.0)), (0.5, 0.7, 20.0),
+              "Wong 2008; seed (saturation as the strength transition)",
+              "above the threshold saturation S_t, k, c and tan(phi) fall linearly to (1 - loss) at S = 1; "
+              "with threshold_pct (no dry density, so no saturation) they fall above the moisture content "
+              "w_t [%] by loss (w - w_t)/w_t, floored at 1 - loss",
+              alternatives={"moisture_pct": (("loss", "threshold_pct"), ((0.0, 0.99), (1.0, 80.0)), (0.5, 20.0))},
+              own_parameters=("loss", "threshold")),
     Mechanism("slope_degradation", "slope_pct", TRACTION_QUANTITIES, ("loss",), ((-1.0, 0.99),), (0.3,),
               "McCullough et al. (seed): predictions degrade above ~20 % slope",
               "tan(phi) and c fall by loss * (G - 0.2)/0.8 above 20 % grade G (floor at zero)"),
     Mechanism("bulldozing", "sinkage_ratio", RESISTANCE_QUANTITIES, ("a",), ((0.0, 20.0),), (0.5,),
               "Bekker 1969 (bulldozing resistance ~ z^2)",
               "added motion resistance a (z/R)^2 at the wheel's sinkage ratio z/R", stage="post"),
+    Mechanism("calibration", "", WHEEL_QUANTITIES, ("k_multiplier", "shear_multiplier"), ((0.02, 50.0), (0.1, 10.0)),
+              (1.0, 1.0), "Wong 2008 sec. 2.4-2.5 (parameter scatter); recalibration, not a mechanism",
+              "global recalibration: k x k_multiplier, c and tan(phi) x shear_multiplier"),
 )}
+
+#: catalogue entries that are not mechanisms (never named as a cause of residual structure)
+NOT_MECHANISMS = frozenset({"calibration"})
+
+#: internal covariates of a per-row calibration field (``validate`` only; log multipliers)
+FIELD_K, FIELD_SHEAR = "_log_k_field", "_log_shear_field"
 
 
 def mechanism(name: str) -> Mechanism:
@@ -103,11 +143,22 @@ def pre_modifiers(extensions, covariates: dict) -> SoilModifiers:
             pn = np.maximum(np.nan_to_num(_covariate("pass_number", covariates, name), nan=1.0), 1.0)
             m.k_mult = m.k_mult * pn ** p.get("a", 0.0)
         elif name == "moisture_weakening":
-            s = _covariate("saturation", covariates, name)
-            st = p.get("threshold", 0.7)
-            frac = np.clip((np.nan_to_num(s, nan=0.0) - st) / max(1.0 - st, 1e-6), 0.0, 1.0)
+            if p.get("threshold_pct") is not None:      # on the moisture content [%]
+                w = _covariate("moisture_pct", covariates, name)
+                wt = max(p["threshold_pct"], 1e-6)
+                frac = np.clip((np.nan_to_num(w, nan=0.0) - wt) / wt, 0.0, 1.0)
+            else:                                       # on the degree of saturation [-]
+                s = _covariate("saturation", covariates, name)
+                st = p.get("threshold", 0.7)
+                frac = np.clip((np.nan_to_num(s, nan=0.0) - st) / max(1.0 - st, 1e-6), 0.0, 1.0)
             f = np.maximum(1.0 - p.get("loss", 0.0) * frac, 0.01)
             m.k_mult, m.c_mult, m.tanphi_mult = m.k_mult * f, m.c_mult * f, m.tanphi_mult * f
+        elif name == "calibration":
+            km, sm = p.get("k_multiplier", 1.0), p.get("shear_multiplier", 1.0)
+            if ext.get("row_field"):                    # validate's per-row field (log multipliers)
+                km = km * np.exp(_covariate(FIELD_K, covariates, name))
+                sm = sm * np.exp(_covariate(FIELD_SHEAR, covariates, name))
+            m.k_mult, m.c_mult, m.tanphi_mult = m.k_mult * km, m.c_mult * sm, m.tanphi_mult * sm
         elif name == "slope_degradation":
             g = np.abs(_covariate("slope_pct", covariates, name)) / 100.0
             f = np.maximum(1.0 - p.get("loss", 0.0) * np.clip((g - 0.2) / 0.8, 0.0, None), 0.0)

@@ -3,11 +3,16 @@
 1. Baseline predictions of every measured quantity by the same model ``predict`` uses; metrics.
 2. Residual structure against every candidate covariate (numeric columns and derived ones), on
    held-out folds, with a family-wise permutation test (``diagnose``).
-3. Every applicable mechanism of the catalogue (``physics.extensions``) is fitted on training
-   folds and scored on held-out folds over all measured quantities; the mechanism that predicts
-   held-out data best is the cause, provided it recovers a fair share of what an unconstrained
-   empirical correction on the top covariate recovers. Otherwise the finding is ``unexplained``
-   (with that covariate and the empirical correction), or ``none`` if nothing is significant.
+3. Attribution (``attribute``, fitting and tests in ``attribution``), in this order:
+   (a) calibrate: a stiffness and a shear-strength multiplier (per soil where the data allow),
+       held out, against the baseline; a set whose only error is that gets ``calibration``;
+   (b) covariate: a flexible in-model term per covariate, held out, against the calibrated
+       model; the winner by a paired sign-flip test over groups; two that cannot be told
+       apart (and that no one mechanism shares) give ``ambiguous``;
+   (c) mechanism: only the catalogue terms driven by the winning covariate compete, each with
+       the same calibration nuisance; the best is the cause if it is significant and recovers
+       at least ``MECHANISM_SHARE`` of the flexible term's gain, else ``unexplained`` (with an
+       empirical correction, labelled as such). ``none`` when nothing is significant.
 4. Parameters refitted on all rows, bootstrap confidence intervals (resampling groups).
 """
 
@@ -18,12 +23,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import least_squares
 
 from ..config import ModelOptions
 from ..errors import InputError
-from ..physics.extensions import CATALOGUE, Mechanism, apply_empirical, hinge_eval
+from ..physics.extensions import CATALOGUE, NOT_MECHANISMS, apply_empirical, hinge_eval
 from ..table import _at, _plural, _require, check_table, evaluate_prepared, numeric_column, prepare_rows
+from .attribution import Fitter, Term, paired_max_p, paired_p
 from .diagnose import covariate_structure, fit_hinge, make_folds
 
 log = logging.getLogger(__name__)
@@ -31,8 +36,9 @@ log = logging.getLogger(__name__)
 MEASURED = ("drawbar_pull_N", "dp_coef", "sinkage_m", "motion_resistance_coef", "torque_Nm",
             "max_slope_pct", "go", "speed_kph")
 ID_COLUMNS = ("test_id", "group", "trial", "run", "repeat")
-#: the share of the empirical correction's held-out gain a mechanism must reach to be the cause
-MECHANISM_SHARE = 0.5
+#: the share of the flexible term's held-out gain (over the calibrated model) a mechanism on the
+#: same covariate must reach to be the cause
+MECHANISM_SHARE = 0.35
 #: smallest held-out gain (fraction of normalised SSE) that counts as an improvement
 MIN_GAIN = 0.03
 ALPHA = 0.05
@@ -58,7 +64,8 @@ class Setup:
 
     _cache: dict = field(default_factory=dict)
 
-    def predict(self, rows, extensions):
+    def prepared(self, rows):
+        """The model inputs of ``rows`` (cached)."""
         key = np.asarray(rows, bool).tobytes()
         prep = self._cache.get(key)
         if prep is None:
@@ -68,6 +75,10 @@ class Setup:
             if len(self._cache) > 64:
                 self._cache.clear()
             self._cache[key] = prep
+        return prep
+
+    def predict(self, rows, extensions):
+        prep = self.prepared(rows)
         res, _ = evaluate_prepared(prep, list(self.options.extensions) + list(extensions))
         return res, prep
 
@@ -136,67 +147,6 @@ def derived_covariates(df, baseline, prep):
     return {k: v for k, v in cov.items() if np.isfinite(v).sum() >= 8 and np.nanstd(v) > 0}
 
 
-def _objective_rows(setup: Setup, rows, res):
-    parts = []
-    for q in setup.quantities:
-        if q == "go":
-            continue
-        r = (res[q] - setup.measured[q][rows]) / setup.scales[q]
-        parts.append(np.where(np.isfinite(r), r, 0.0))
-    return np.concatenate(parts)
-
-
-def _starts(mech: Mechanism):
-    if mech.name == "moisture_weakening":
-        return [(0.5, t) for t in (0.5, 0.65, 0.8, 0.9)]
-    if mech.name == "slip_sinkage":
-        return [(0.1, 0.1), (0.8, 0.8)]
-    return [mech.initial]
-
-
-def fit_mechanism(setup: Setup, mech: Mechanism, rows):
-    """Least-squares fit of a mechanism's parameters on ``rows`` (normalised residuals)."""
-    best = None
-    lo = np.array([b[0] for b in mech.bounds])
-    hi = np.array([b[1] for b in mech.bounds])
-
-    def fun(theta):
-        ext = [{"name": mech.name, "parameters": dict(zip(mech.parameters, map(float, theta)))}]
-        res, _ = setup.predict(rows, ext)
-        return _objective_rows(setup, rows, res)
-
-    for x0 in _starts(mech):
-        try:
-            sol = least_squares(fun, np.clip(np.array(x0, float), lo + 1e-9, hi - 1e-9), bounds=(lo, hi),
-                                diff_step=1e-3, max_nfev=60, x_scale="jac")
-        except KeyError:
-            return None
-        if best is None or sol.cost < best.cost:
-            best = sol
-    return dict(zip(mech.parameters, map(float, best.x)))
-
-
-def _ext(mech, params):
-    return [{"name": mech.name, "parameters": params}]
-
-
-def cross_validated(setup: Setup, folds, k, fit, predict):
-    """Held-out predictions for every measured quantity from a fit on the other folds."""
-    n = len(setup.df)
-    out = {q: np.full(n, np.nan) for q in setup.quantities}
-    for f in range(k):
-        tr, te = folds != f, folds == f
-        if te.sum() == 0 or tr.sum() < 4:
-            continue
-        model = fit(tr)
-        if model is None:
-            return None
-        pred = predict(model, te)
-        for q in setup.quantities:
-            out[q][te] = pred[q]
-    return out
-
-
 def score(setup, baseline, heldout):
     """Gain in normalised held-out SSE over all continuous measured quantities (0 = none)."""
     before = after = 0.0
@@ -241,27 +191,9 @@ def empirical_model(setup: Setup, covariate: str, cov: dict, baseline, quantitie
     return fit, predict
 
 
-def mechanism_model(setup: Setup, mech: Mechanism):
-    def fit(rows):
-        return fit_mechanism(setup, mech, rows)
-
-    def predict(params, rows):
-        res, _ = setup.predict(rows, _ext(mech, params))
-        return res
-
-    return fit, predict
-
-
-def applicable(mech: Mechanism, cov: dict, setup: Setup):
-    if not any(q in setup.quantities for q in mech.quantities):
-        return False
-    name = mech.covariate
-    if name == "slip" and "slip" in cov:
-        return True
-    return name in cov and np.nanstd(cov[name]) > 0
-
-
-def bootstrap(setup: Setup, mech: Mechanism, n_boot, seed):
+def bootstrap(setup: Setup, cov: dict, term: Term, n_boot, seed):
+    """Percentile 95 % intervals of a term's parameters, refitted on groups resampled with
+    replacement (Efron & Tibshirani 1993, ch. 13)."""
     rng = np.random.default_rng(seed + 1)
     groups = setup.groups if setup.groups is not None else np.arange(len(setup.df))
     uniq = np.array(sorted(set(groups), key=str), dtype=object)
@@ -271,12 +203,12 @@ def bootstrap(setup: Setup, mech: Mechanism, n_boot, seed):
         idx = np.concatenate([np.flatnonzero(groups == uniq[j]) for j in pick])
         sub = Setup(setup.df.iloc[idx].reset_index(drop=True), setup.db, setup.vehicles_dir, setup.options,
                     setup.quantities, {q: v[idx] for q, v in setup.measured.items()}, None, setup.source, setup.scales)
-        p = fit_mechanism(sub, mech, np.ones(len(idx), bool))
-        if p is not None:
-            draws.append([p[k] for k in mech.parameters])
+        sub.scales = setup.scales
+        p = Fitter(sub, {c: v[idx] for c, v in cov.items()}).fit(term, np.ones(len(idx), bool)).params
+        draws.append([p[k] for k in term.form()[0]])
     d = np.array(draws)
     return {k: [float(np.percentile(d[:, j], 2.5)), float(np.percentile(d[:, j], 97.5))]
-            for j, k in enumerate(mech.parameters)} if len(d) else {}
+            for j, k in enumerate(term.form()[0])} if len(d) else {}
 
 
 def check_enough_data(measured: dict, groups, gcol, folds, n_folds: int, source):
@@ -360,85 +292,235 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
     if nq / (n_perm + 1) >= ALPHA:
         log.warning("with %d permutations and %d quantities no structure can reach p < %.2f; use more",
                     n_perm, nq, ALPHA)
-    sig = [(q, s) for q in quantities for s in structure[q][:1] if s["p_value"] * nq < ALPHA]
     plot = {"baseline": baseline, "measured": measured, "covariates": cov, "after": None, "structure": structure}
+    attribute(result, plot, setup, cov, baseline, folds, k, seed=seed, n_perm=n_perm, n_boot=n_boot)
+    return result, plot
 
-    if not sig:
-        result["finding"] = {"cause": "none", "covariate": None, "quantities": [], "significant": False,
-                             "summary": "Residuals show no structure beyond noise against any covariate "
-                                        "(family-wise permutation test); the baseline model stands."}
-        result["extension"] = None
-        result["gain"] = {}
-        result["candidates"] = []
-        return result, plot
 
-    top_q, top = max(sig, key=lambda t: t[1]["explained_fraction"])
-    top_cov = top["name"]
-    # the quantities whose residuals follow that covariate significantly
-    emp_qs = [q for q in quantities for c in structure[q] if c["name"] == top_cov and c["p_value"] * nq < ALPHA]
-    emp_fit, emp_pred = empirical_model(setup, top_cov, cov, baseline, emp_qs)
-    emp_held = cross_validated(setup, folds, k, emp_fit, emp_pred)
-    emp_score, emp_perq = score(setup, baseline, emp_held)
+def scan_covariates(cov: dict) -> dict:
+    """The covariates a cause may be named on: every candidate except soil-parameter columns
+    (a soil's own parameters are calibration, never the cause of their own misfit), and one of
+    each set that orders the rows identically (|Spearman rho| >= 0.999, e.g. |slip| = slip when
+    no wheel brakes), the first listed kept."""
+    keep = {}
+    ranks = {}
+    for name, x in cov.items():
+        if name.startswith("soil_"):
+            continue
+        ok = np.isfinite(x)
+        r = pd.Series(x).rank().to_numpy()
+        dup = False
+        for other, ro in ranks.items():
+            both = ok & np.isfinite(cov[other])
+            if both.sum() >= MIN_ROWS and both.sum() >= 0.95 * max(ok.sum(), np.isfinite(cov[other]).sum()):
+                rho = np.corrcoef(r[both], ro[both])[0, 1]
+                if np.isfinite(rho) and abs(rho) >= 0.999:
+                    dup = True
+                    break
+        if not dup:
+            keep[name] = x
+            ranks[name] = r
+    return keep
 
+
+def _gain(sse, ref):
+    return float(1.0 - np.sum(sse) / np.sum(ref)) if np.sum(ref) > 0 else 0.0
+
+
+def _pct(v):
+    return f"{100 * v:.0f}%"
+
+
+def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_perm=199, n_boot=50):
+    """Calibrate, then choose the covariate, then the mechanism (module ``attribution``); fills
+    ``calibration``, ``covariate_scan``, ``candidates``, ``finding``, ``extension`` and ``gain``."""
+    n = len(setup.df)
+    units = setup.groups if setup.groups is not None else np.arange(n).astype(str)
+    fitter = Fitter(setup, cov)
+    n_draw = max(n_perm, 199)
+    all_rows = np.ones(n, bool)
+
+    # 1. calibration: the nuisance alone, held out, against the baseline
+    base_sse = fitter.group_sse(baseline, units)
+    cal_term = Term("calibration")
+    cal_held = fitter.heldout(cal_term, folds, k)
+    cal_sse = fitter.group_sse(cal_held, units)
+    cal_gain = _gain(cal_sse, base_sse)
+    cal_p = paired_p(base_sse - cal_sse, n_draw, seed)
+    cal_sig = cal_gain >= MIN_GAIN and cal_p < ALPHA
+    cal_perq = score(setup, baseline, cal_held)[1]
+    cal_fit = fitter.fit(Term("calibration", per_soil=False), all_rows) if cal_sig else None
+    per_soil = fitter.fit(cal_term, all_rows).multipliers().get("per_soil") if cal_sig and fitter.soil is not None \
+        else None
+
+    # 2. covariate: a flexible in-model term per covariate, against the calibrated baseline
+    scan_cov = scan_covariates(cov)
+    flex = {}
+    for name in scan_cov:
+        held = fitter.heldout(Term(f"flexible:{name}", flex_covariate=name), folds, k)
+        sse = fitter.group_sse(held, units)
+        flex[name] = {"held": held, "sse": sse, "gain": _gain(sse, cal_sse)}
+    names = list(flex)
+    pvals = paired_max_p(np.stack([cal_sse - flex[c]["sse"] for c in names], axis=1), n_draw, seed + 1) \
+        if names else []
+    for c, p in zip(names, pvals):
+        flex[c]["p"] = float(p)
+    result["covariate_scan"] = sorted(({"name": c, "heldout_gain": flex[c]["gain"], "p_value": flex[c]["p"]}
+                                       for c in names), key=lambda d: -d["heldout_gain"])
+    sig = [d["name"] for d in result["covariate_scan"] if d["p_value"] < ALPHA and d["heldout_gain"] >= MIN_GAIN]
+
+    # every applicable mechanism form, scored the same way (the decision looks only at the winner's)
     candidates = []
     for mech in CATALOGUE.values():
-        if not applicable(mech, cov, setup):
+        if mech.name in NOT_MECHANISMS or not any(q in setup.quantities for q in mech.quantities):
             continue
-        fit, pred = mechanism_model(setup, mech)
-        held = cross_validated(setup, folds, k, fit, pred)
-        if held is None:
-            continue
-        s, perq = score(setup, baseline, held)
-        candidates.append({"name": mech.name, "covariate": mech.covariate, "heldout_gain": s, "per_quantity": perq,
-                           "_held": held})
+        for c in mech.covariates:
+            if c not in cov or not np.nanstd(cov[c]) > 0:
+                continue
+            term = Term(mech.name, mech=mech, form_covariate=c)
+            held = fitter.heldout(term, folds, k)
+            sse = fitter.group_sse(held, units)
+            candidates.append({"name": mech.name, "covariate": c, "heldout_gain": _gain(sse, cal_sse),
+                               "p_value": paired_p(cal_sse - sse, n_draw, seed + 2),
+                               "per_quantity": score(setup, baseline, held)[1], "_held": held, "_term": term})
     candidates.sort(key=lambda c: -c["heldout_gain"])
-    result["candidates"] = [{k2: v for k2, v in c.items() if k2 != "_held"} for c in candidates]
-    result["candidates"].append({"name": "empirical", "covariate": top_cov, "heldout_gain": emp_score,
-                                 "per_quantity": emp_perq})
+    result["candidates"] = [{k2: v for k2, v in c.items() if not k2.startswith("_")} for c in candidates]
+    result["calibration"] = None
+    if cal_sig:
+        result["calibration"] = {"parameters": {k2: v for k2, v in cal_fit.multipliers().items() if k2 != "per_soil"},
+                                 "gain": cal_gain, "p_value": cal_p, "per_soil": per_soil, "per_quantity": cal_perq}
+    cal_note = (f" A calibration comes first: k x {result['calibration']['parameters']['k_multiplier']:.3g}, "
+                f"shear strength x {result['calibration']['parameters']['shear_multiplier']:.3g} "
+                f"(held-out gain {_pct(cal_gain)}, p = {cal_p:.3g}).") if cal_sig else ""
 
-    best = candidates[0] if candidates else None
-    if best is not None and best["heldout_gain"] >= MIN_GAIN and best["heldout_gain"] >= MECHANISM_SHARE * emp_score:
-        mech = CATALOGUE[best["name"]]
-        params = fit_mechanism(setup, mech, all_rows)
-        ci = bootstrap(setup, mech, n_boot, seed) if n_boot else {}
-        qs = [q for q, g in best["per_quantity"].items() if g["relative_gain"] > 0.01]
-        result["finding"] = {
-            "cause": mech.name, "covariate": mech.covariate, "quantities": qs, "significant": True,
-            "summary": (f"Residuals follow {mech.covariate}; the {mech.name} term ({mech.doc}) cuts the held-out "
-                        f"normalised error by {100 * best['heldout_gain']:.0f}% ({mech.reference}).")}
-        result["extension"] = {"name": mech.name, "parameters": params, "parameter_ci": ci,
-                               "reference": mech.reference, "doc": mech.doc}
-        result["gain"] = best["per_quantity"]
-        plot["after"] = best["_held"]
-    elif emp_score < MIN_GAIN:
-        result["finding"] = {
-            "cause": "unexplained", "covariate": top_cov, "quantities": emp_qs, "significant": True,
-            "summary": (f"Residuals of {', '.join(emp_qs)} follow {top_cov} (permutation test), but neither a "
-                        f"catalogued mechanism nor an empirical correction on {top_cov} improves held-out "
-                        f"predictions (empirical {100 * emp_score:.0f}%); no extension is fitted.")}
-        result["extension"] = None
-        result["gain"] = emp_perq
-        plot["after"] = None
-    else:
-        specs = emp_fit(all_rows)
-        result["finding"] = {
-            "cause": "unexplained", "covariate": top_cov, "quantities": emp_qs, "significant": True,
-            "summary": (f"Residuals of {', '.join(emp_qs)} follow {top_cov}, which no catalogued mechanism explains "
-                        f"(best: {best['name'] if best else 'none'}, held-out gain "
-                        f"{100 * (best['heldout_gain'] if best else 0):.0f}% vs {100 * emp_score:.0f}% for an "
-                        f"empirical correction); an empirical correction is fitted, labelled as such.")}
-        result["extension"] = {"name": "empirical", "covariate": top_cov, "parameters": {"corrections": specs},
-                               "parameter_ci": {}, "doc": "piecewise-linear correction of the residuals (empirical)"}
-        result["gain"] = emp_perq
-        plot["after"] = emp_held
-    return result, plot
+    def finish(cause, covariate, quantities, summary, extension, gain, after, **extra):
+        result["finding"] = {"cause": cause, "covariate": covariate, "quantities": quantities,
+                             "significant": cause != "none", "summary": summary, **extra}
+        result["extension"] = extension
+        result["gain"] = gain
+        plot["after"] = after
+
+    if not sig:
+        if cal_sig:
+            finish("calibration", None, [q for q, g in cal_perq.items() if g["relative_gain"] > 0.01],
+                   f"The only structure is a global misfit of the soil parameters: k x "
+                   f"{result['calibration']['parameters']['k_multiplier']:.3g} and shear strength x "
+                   f"{result['calibration']['parameters']['shear_multiplier']:.3g} cut the held-out normalised "
+                   f"error by {_pct(cal_gain)} (paired sign-flip test over groups, p = {cal_p:.3g}); no covariate "
+                   f"adds held-out structure beyond it, so no mechanism is named.", None, cal_perq, cal_held)
+        else:
+            finish("none", None, [],
+                   "Residuals show no structure beyond noise: neither a global recalibration nor a flexible "
+                   "term on any covariate improves held-out predictions significantly; the baseline model "
+                   "stands.", None, {}, None)
+        return
+
+    best = sig[0]
+    second = sig[1] if len(sig) > 1 else None
+    p12 = paired_p(flex[second]["sse"] - flex[best]["sse"], n_draw, seed + 3) if second else 0.0
+    family = [best]
+    if second and p12 >= ALPHA:
+        family = [best, second]
+    result["finding_test"] = {"best": best, "runner_up": second, "p_value": p12 if second else None,
+                              "test": "paired sign-flip test over held-out groups, one-sided"}
+    eligible = [c for c in candidates if c["covariate"] in family and
+                (len(family) == 1 or all(f in CATALOGUE[c["name"]].covariates for f in family))]
+    gain_flex = max(flex[f]["gain"] for f in family)
+    ok = [c for c in eligible if c["heldout_gain"] >= MIN_GAIN and c["p_value"] < ALPHA
+          and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex]
+    if ok:
+        c = ok[0]
+        mech = CATALOGUE[c["name"]]
+        final = Term(mech.name, mech=mech, form_covariate=c["covariate"], nuisance=cal_sig, per_soil=False)
+        fit = fitter.fit(final, all_rows)
+        ci = bootstrap(setup, cov, final, n_boot, seed) if n_boot else {}
+        if cal_sig:
+            result["calibration"]["parameters"] = {k2: v for k2, v in fit.multipliers().items() if k2 != "per_soil"}
+        qs = [q for q, g in c["per_quantity"].items() if g["relative_gain"] > 0.01]
+        other = f"; next: {second} ({_pct(flex[second]['gain'])}, paired p = {p12:.3g})" if second else ""
+        used = f" (on {c['covariate']}, as the table has no dry density for saturation)" \
+            if c["covariate"] != mech.covariate and mech.covariate not in cov else \
+            f" (on {c['covariate']})" if c["covariate"] != mech.covariate else ""
+        finish(mech.name, c["covariate"], qs,
+               f"Residuals follow {c['covariate']}: a flexible stiffness/strength term on it gains "
+               f"{_pct(flex[c['covariate']]['gain'] if c['covariate'] in flex else gain_flex)} held out over the "
+               f"calibrated model{other}. The {mech.name} term{used} ({mech.doc}) gains "
+               f"{_pct(c['heldout_gain'])} (p = {c['p_value']:.3g}) ({mech.reference}).{cal_note}",
+               {"name": mech.name, "covariate": c["covariate"], "parameters": fit.params, "parameter_ci": ci,
+                "reference": mech.reference, "doc": mech.doc}, c["per_quantity"], c["_held"])
+        return
+    if len(family) == 2:
+        a, b = family
+        finish("ambiguous", None, [],
+               f"Residuals follow {a} or {b}: flexible terms on either gain {_pct(flex[a]['gain'])} and "
+               f"{_pct(flex[b]['gain'])} held out over the calibrated model, and a paired sign-flip test over "
+               f"groups cannot tell them apart (p = {p12:.3g}); no cause is named. To separate them, vary {a} "
+               f"at a fixed {b}, and {b} at a fixed {a}.{cal_note}", None, cal_perq if cal_sig else {},
+               cal_held if cal_sig else None, covariates=[a, b])
+        return
+
+    # 3. unexplained: no catalogued mechanism on the winning covariate recovers a fair share
+    emp_held, emp_score, emp_perq, specs = empirical_term(setup, fitter, cov, best, folds, k, cal_sig)
+    result["candidates"].append({"name": "empirical", "covariate": best, "heldout_gain": emp_score,
+                                 "per_quantity": emp_perq})
+    mechs = [c for c in candidates if c["covariate"] == best]
+    why = (f"best catalogued term on it: {mechs[0]['name']}, {_pct(mechs[0]['heldout_gain'])}" if mechs else
+           f"no catalogued mechanism is driven by {best}")
+    emp_qs = list(emp_perq)
+    if emp_score < MIN_GAIN:
+        finish("unexplained", best, emp_qs,
+               f"Residuals follow {best}: a flexible stiffness/strength term on it gains "
+               f"{_pct(flex[best]['gain'])} held out over the calibrated model ({why}), but an empirical "
+               f"correction of the outputs does not generalise ({_pct(emp_score)}); no extension is fitted."
+               f"{cal_note}", None, emp_perq, None)
+        return
+    finish("unexplained", best, emp_qs,
+           f"Residuals follow {best}: a flexible stiffness/strength term on it gains {_pct(flex[best]['gain'])} "
+           f"held out over the calibrated model, which no catalogued mechanism explains ({why}); an empirical "
+           f"correction of the outputs ({_pct(emp_score)} held out) is fitted, labelled as such.{cal_note}",
+           {"name": "empirical", "covariate": best, "parameters": {"corrections": specs}, "parameter_ci": {},
+            "doc": "piecewise-linear correction of the residuals (empirical)"}, emp_perq, emp_held)
+
+
+def empirical_term(setup: Setup, fitter: Fitter, cov, covariate, folds, k, with_calibration):
+    """Held-out and final empirical (output-space hinge) correction of every continuous measured
+    quantity against ``covariate``, on top of the calibration when there is one."""
+    n = len(setup.df)
+    qs = [q for q in setup.quantities if q != "go"]
+    held = {q: np.full(n, np.nan) for q in setup.quantities}
+
+    def base_for(rows):
+        if not with_calibration:
+            return setup.predict(np.ones(n, bool), [])[0]
+        return fitter.predict_fit(fitter.fit(Term("calibration", per_soil=False), rows), np.ones(n, bool))
+
+    for f in range(k):
+        tr, te = folds != f, folds == f
+        if te.sum() == 0 or tr.sum() < 4:
+            continue
+        base = base_for(tr)
+        fit, pred = empirical_model(setup, covariate, cov, base, qs)
+        out = pred(fit(tr), te)
+        for q in setup.quantities:
+            held[q][te] = out[q]
+    baseline = setup.predict(np.ones(n, bool), [])[0]
+    s, perq = score(setup, baseline, held)
+    ref, _ = score(setup, baseline, base_for(np.ones(n, bool))) if with_calibration else (0.0, None)
+    gain = (1 - (1 - s) / (1 - ref)) if ref < 1 else 0.0       # over the calibrated model
+    base = base_for(np.ones(n, bool))
+    fit, _ = empirical_model(setup, covariate, cov, base, qs)
+    return held, float(gain), perq, fit(np.ones(n, bool))
 
 
 def extension_specs(result) -> list:
     """The model-config extension list for a validate result (empty for 'none')."""
+    out = []
+    cal = result.get("calibration")
+    if cal:
+        out.append({"name": "calibration", "parameters": dict(cal["parameters"])})
     ext = result.get("extension")
     if not ext:
-        return []
+        return out
     if ext["name"] == "empirical":
-        return list(ext["parameters"]["corrections"])
-    return [{"name": ext["name"], "parameters": ext["parameters"]}]
+        return out + list(ext["parameters"]["corrections"])
+    return out + [{"name": ext["name"], "parameters": ext["parameters"]}]

@@ -1,0 +1,418 @@
+"""Calibrate, then covariate, then mechanism: the fitting and the paired tests behind a finding.
+
+Every term is fitted through the model, so it moves every measured quantity consistently, and
+every term carries the same recalibration nuisance: a stiffness and a shear-strength multiplier,
+per soil where the data allow it (:func:`soil_ids`). A term therefore gets credit only for
+structure along its covariate, within soils; a soil-wide misfit is calibration.
+
+* ``calibration``: the nuisance alone (log k and log shear multipliers, one level per soil).
+* flexible term of a covariate x: the nuisance plus a piecewise-linear function of x (hinge
+  basis, knots at the quartiles) in both log multipliers, the covariate's "unconstrained" term.
+  It is not forced monotone, so V-shaped dependence (slip from braking to driving) fits too.
+* mechanism: the catalogue term's own parameters plus the nuisance.
+
+Fitting is Levenberg-Marquardt on the normalised residuals of all continuous measured
+quantities. The multipliers act per row and rows are independent, so their Jacobian comes from
+two perturbed evaluations whatever the number of basis functions; mechanism parameters are
+differenced one by one.
+
+Terms are compared by the held-out error per group (the grouped K-fold's held-out unit) with a
+paired sign-flip randomisation test (Fisher's randomisation test for paired differences, e.g.
+Good, P. (2005). Permutation, Parametric and Bootstrap Tests of Hypotheses, 3rd ed., ch. 3), on
+the scale-free statistic T = sum(d) / sqrt(sum(d^2)) of the per-group differences d; exact over
+all 2^G sign patterns for G <= 12 groups. Several terms against one reference use the maximum of
+T over the terms (Westfall & Young 1993), which controls the family-wise error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..physics.extensions import FIELD_K, FIELD_SHEAR, Mechanism, hinge_design
+from ..table import SOIL_PARAM_COLUMNS, PreparedRows, evaluate_prepared
+from .diagnose import _knots
+
+#: log-multiplier range of the per-row field (a factor of e^4 ~ 55 either way)
+FIELD_LIMIT = 4.0
+FD_STEP = 1e-3
+#: ridge on the per-soil deviations and on the hinge coefficients, relative to the mean
+#: curvature of the fit (numerical stabilisation, not a prior)
+RIDGE_SOIL = 1e-2
+RIDGE_HINGE = 1e-3
+#: rows a soil needs (and the fewest soils) for a per-soil calibration
+MIN_SOIL_ROWS = 12
+FIELD_TERM = {"name": "calibration", "parameters": {}, "row_field": True}
+
+
+def soil_ids(df) -> np.ndarray | None:
+    """One label per row for its soil: the USCS class, or the explicit soil-parameter set.
+
+    None when there is one soil only, or when a soil has fewer than ``MIN_SOIL_ROWS`` rows (the
+    calibration is then global).
+    """
+    n = len(df)
+    lab = np.array([""] * n, dtype=object)
+    if "uscs" in df.columns:
+        lab = lab + df["uscs"].astype(str).str.strip().str.upper().to_numpy(dtype=object)
+    cols = [c for c in SOIL_PARAM_COLUMNS if c in df.columns]
+    if cols:
+        vals = df[cols].astype(float).round(9).astype(str).agg("|".join, axis=1).to_numpy(dtype=object)
+        lab = lab + "|" + vals
+    uniq, counts = np.unique(lab.astype(str), return_counts=True)
+    if len(uniq) < 2 or counts.min() < MIN_SOIL_ROWS:
+        return None
+    return lab.astype(str)
+
+
+@dataclass
+class Basis:
+    """Columns of the log-multiplier field: a global level, per-soil deviations, hinge(x)."""
+
+    soils: list            # soil labels with a deviation column
+    x_mean: float = 0.0
+    x_scale: float = 1.0
+    x_lo: float = 0.0
+    x_hi: float = 0.0
+    knots: tuple = ()
+    has_x: bool = False
+
+    @property
+    def size(self):
+        return 1 + len(self.soils) + ((1 + len(self.knots)) if self.has_x else 0)
+
+    def ridge(self):
+        w = [0.0] + [RIDGE_SOIL] * len(self.soils) + ([RIDGE_HINGE] * (1 + len(self.knots)) if self.has_x else [])
+        return np.array(w)
+
+    def matrix(self, soil, x):
+        n = len(x) if x is not None else len(soil) if soil is not None else 0
+        cols = [np.ones(n)]
+        for s in self.soils:
+            cols.append((soil == s).astype(float))
+        if self.has_x:
+            xx = np.clip(np.asarray(x, float), self.x_lo, self.x_hi)
+            H = hinge_design(np.nan_to_num(xx, nan=self.x_mean), self.x_mean, self.x_scale, self.knots)[:, 1:]
+            H[~np.isfinite(xx)] = 0.0
+            cols.extend(H.T)
+        return np.stack(cols, axis=1)
+
+
+def make_basis(soil, x, rows) -> Basis:
+    soils = sorted(set(soil[rows])) if soil is not None else []
+    if x is None:
+        return Basis(soils)
+    xt = x[rows & np.isfinite(x)]
+    m, s = float(np.mean(xt)), float(np.std(xt)) or 1.0
+    return Basis(soils, m, s, float(np.min(xt)), float(np.max(xt)), tuple(float(k) for k in _knots((xt - m) / s)), True)
+
+
+@dataclass
+class Term:
+    """A model term to fit: an optional catalogue mechanism (in one of its covariate forms) and
+    optionally a flexible function of one covariate, always with the calibration nuisance."""
+
+    label: str
+    mech: Mechanism | None = None
+    form_covariate: str | None = None
+    flex_covariate: str | None = None
+    nuisance: bool = True
+    per_soil: bool = True          # per-soil levels of the nuisance (where the data allow)
+
+    def form(self):
+        if self.mech is None:
+            return (), (), ()
+        return self.mech.form(self.form_covariate)
+
+    def starts(self):
+        names, _, init = self.form()
+        if self.mech is None:
+            return [()]
+        if self.mech.name == "moisture_weakening":
+            if "threshold_pct" in names:
+                return [(0.5, t) for t in (8.0, 14.0, 20.0, 28.0)]
+            return [(0.5, t) for t in (0.5, 0.65, 0.8, 0.9)]
+        if self.mech.name == "slip_sinkage":
+            return [(0.1, 0.1), (0.8, 0.8)]
+        return [init]
+
+
+@dataclass
+class Fit:
+    term: Term
+    params: dict
+    basis: Basis | None
+    gamma_k: np.ndarray | None
+    gamma_s: np.ndarray | None
+
+    def extension(self):
+        return [{"name": self.term.mech.name, "parameters": dict(self.params)}] if self.term.mech else []
+
+    def multipliers(self, soil=None):
+        """Global (and per-soil) k and shear multipliers of the nuisance."""
+        if self.gamma_k is None:
+            return None
+        out = {"k_multiplier": float(np.exp(self.gamma_k[0])), "shear_multiplier": float(np.exp(self.gamma_s[0]))}
+        if self.basis.soils:
+            out["per_soil"] = {s: {"k_multiplier": float(np.exp(self.gamma_k[0] + self.gamma_k[1 + j])),
+                                   "shear_multiplier": float(np.exp(self.gamma_s[0] + self.gamma_s[1 + j]))}
+                               for j, s in enumerate(self.basis.soils)}
+        return out
+
+
+def residual_weights(setup) -> dict:
+    """Per-row weights of the residuals, so that measurement noise is roughly homoscedastic and
+    every quantity weighs the same at the baseline.
+
+    The noise scale of a row is the one ``core.diagnostic_residual`` uses: relative to the
+    baseline prediction (|p| + 10 % of the median |p|) for sinkage, resistance, torque and
+    speed, per unit normal load for drawbar pull, absolute otherwise (a weighted least-squares
+    problem with the weights fixed at the baseline, so the objective does not move with the
+    fit). Each quantity is then divided by the RMS of its weighted baseline residual.
+    """
+    from .core import RELATIVE
+    base, _ = setup.predict(np.ones(len(setup.df), bool), [])
+    out = {}
+    for q in setup.quantities:
+        if q in RELATIVE:
+            den = np.abs(base[q]) + 0.1 * np.nanmedian(np.abs(base[q]))
+        elif q == "drawbar_pull_N":
+            den = np.asarray(base["normal_load_N"], float)
+        else:
+            den = np.ones(len(setup.df))
+        w = 1.0 / np.where(np.isfinite(den) & (den > 0), den, np.nan)
+        r = (base[q] - setup.measured[q]) * w
+        rms = float(np.sqrt(np.nanmean(r * r))) if np.isfinite(r).any() else 1.0
+        sd = float(np.nanstd(setup.measured[q] * w))
+        out[q] = np.nan_to_num(w, nan=0.0) / max(rms, 1e-3 * sd, 1e-12)
+    return out
+
+
+class Fitter:
+    """Fits and predicts terms on row subsets of a ``core.Setup``."""
+
+    def __init__(self, setup, covariates: dict):
+        self.setup = setup
+        self.cov = covariates
+        self.soil = soil_ids(setup.df)
+        self.qs = [q for q in setup.quantities if q != "go"]
+        self.weights = residual_weights(setup)
+        self._cal_cache = {}
+
+    # ---------------------------------------------------------------- evaluation
+    def predict(self, rows, extensions, log_k=None, log_s=None):
+        if log_k is None:
+            res, _ = self.setup.predict(rows, extensions)
+            return res
+        prep = self.setup.prepared(rows)
+        groups = []
+        for m, gear, soil, grade, slip, c in prep.groups:
+            c = {**c, FIELD_K: np.clip(log_k, -FIELD_LIMIT, FIELD_LIMIT)[m],
+                 FIELD_SHEAR: np.clip(log_s, -FIELD_LIMIT, FIELD_LIMIT)[m]}
+            groups.append((m, gear, soil, grade, slip, c))
+        res, _ = evaluate_prepared(PreparedRows(prep.n, groups),
+                                   list(self.setup.options.extensions) + list(extensions) + [FIELD_TERM])
+        return res
+
+    def _resid(self, rows, res):
+        parts = []
+        for q in self.qs:
+            r = (res[q] - self.setup.measured[q][rows]) * self.weights[q][rows]
+            parts.append(np.where(np.isfinite(r), r, 0.0))
+        return np.concatenate(parts)
+
+    # ---------------------------------------------------------------- fitting
+    def fit(self, term: Term, rows) -> Fit:
+        names, bounds, _ = term.form()
+        lo = np.array([b[0] for b in bounds], float)
+        hi = np.array([b[1] for b in bounds], float)
+        basis = None
+        if term.nuisance or term.flex_covariate:
+            x = self.cov[term.flex_covariate] if term.flex_covariate else None
+            soil = self.soil if term.per_soil else None
+            basis = make_basis(soil, x, rows)
+            B = basis.matrix(soil[rows] if soil is not None else None, x[rows] if x is not None else
+                             np.zeros(int(rows.sum())))
+        nb = basis.size if basis is not None else 0
+        npar = len(names)
+        nr = int(rows.sum())
+
+        def unpack(theta):
+            phi = theta[:npar]
+            ext = [{"name": term.mech.name, "parameters": dict(zip(names, map(float, phi)))}] if term.mech else []
+            if nb:
+                return ext, B @ theta[npar:npar + nb], B @ theta[npar + nb:]
+            return ext, None, None
+
+        def resid(theta):
+            ext, lk, ls = unpack(theta)
+            return self._resid(rows, self.predict(rows, ext, lk, ls))
+
+        def jac(theta, r0):
+            cols = []
+            ext, lk, ls = unpack(theta)
+            for j in range(npar):
+                h = FD_STEP * max(hi[j] - lo[j], 1e-3)
+                t = theta.copy()
+                t[j] = t[j] + h if t[j] + h <= hi[j] else t[j] - h
+                cols.append((resid(t) - r0) / (t[j] - theta[j]))
+            if nb:
+                dk = (self._resid(rows, self.predict(rows, ext, lk + FD_STEP, ls)) - r0) / FD_STEP
+                ds = (self._resid(rows, self.predict(rows, ext, lk, ls + FD_STEP)) - r0) / FD_STEP
+                nq = len(self.qs)
+                for d in (dk, ds):
+                    J = (d.reshape(nq, nr)[:, :, None] * B[None]).reshape(nq * nr, nb)
+                    cols.extend(J.T)
+            return np.stack(cols, axis=1)
+
+        lo_all = np.concatenate([lo, np.full(2 * nb, -np.inf)])
+        hi_all = np.concatenate([hi, np.full(2 * nb, np.inf)])
+        ridge_shape = np.concatenate([np.zeros(npar), basis.ridge(), basis.ridge()]) if nb else np.zeros(npar)
+        best = None
+        g0 = np.zeros(2 * nb)
+        if nb and (npar or basis.has_x):
+            # continuation: start from the nuisance alone fitted on the same rows, so that the
+            # richer term starts where calibration ends (the robust objective is not convex)
+            key = (np.asarray(rows, bool).tobytes(), term.per_soil)
+            cal = self._cal_cache.get(key)
+            if cal is None:
+                cal = self._cal_cache[key] = self.fit(Term("calibration", per_soil=term.per_soil), rows)
+            nc = cal.basis.size
+            g0[:nc], g0[nb:nb + nc] = cal.gamma_k, cal.gamma_s
+        for x0 in term.starts():
+            theta0 = np.concatenate([np.clip(np.array(x0, float), lo + 1e-9, hi - 1e-9), g0])
+            theta, cost = _levenberg_marquardt(resid, jac, theta0, lo_all, hi_all, ridge_shape)
+            if best is None or cost < best[1]:
+                best = (theta, cost)
+        theta = best[0]
+        params = dict(zip(names, map(float, theta[:npar])))
+        gk = theta[npar:npar + nb] if nb else None
+        gs = theta[npar + nb:] if nb else None
+        return Fit(term, params, basis, gk, gs)
+
+    def predict_fit(self, fit: Fit, rows):
+        ext = fit.extension()
+        if fit.basis is None:
+            return self.predict(rows, ext)
+        x = self.cov[fit.term.flex_covariate][rows] if fit.term.flex_covariate else np.zeros(int(rows.sum()))
+        soil = self.soil[rows] if self.soil is not None and fit.basis.soils else None
+        B = fit.basis.matrix(soil, x)
+        return self.predict(rows, ext, B @ fit.gamma_k, B @ fit.gamma_s)
+
+    def heldout(self, term: Term, folds, k):
+        """Held-out predictions of every measured quantity, each fold from a fit on the others."""
+        n = len(self.setup.df)
+        out = {q: np.full(n, np.nan) for q in self.setup.quantities}
+        for f in range(k):
+            tr, te = folds != f, folds == f
+            if te.sum() == 0 or tr.sum() < 4:
+                continue
+            res = self.predict_fit(self.fit(term, tr), te)
+            for q in self.setup.quantities:
+                out[q][te] = res[q]
+        return out
+
+    def group_sse(self, held, units):
+        """Held-out robust loss of the normalised residuals per held-out unit (group), summed over
+        the continuous measured quantities (:func:`robust_loss`)."""
+        e = np.zeros(len(self.setup.df))
+        for q in self.qs:
+            r = (held[q] - self.setup.measured[q]) * self.weights[q]
+            e += np.where(np.isfinite(r), robust_loss(np.nan_to_num(r)), 0.0)
+        uniq, inv = np.unique(units, return_inverse=True)
+        return np.bincount(inv, weights=e, minlength=len(uniq))
+
+
+def robust_loss(r):
+    """Soft-L1 loss 2 (sqrt(1 + r^2) - 1) of normalised residuals (quadratic for |r| << 1, linear
+    beyond): rows the reduced-order model puts in another regime (a wheel near buried) cannot
+    dominate a fit or a comparison (Huber 1981; scipy's ``soft_l1``)."""
+    return 2.0 * (np.sqrt(1.0 + r * r) - 1.0)
+
+
+def _levenberg_marquardt(resid, jac, theta, lo, hi, ridge_shape, max_iter=25, tol=1e-5):
+    """Bounded (projected) Levenberg-Marquardt on sum(robust_loss(r)) + 0.5 sum(w theta^2),
+    by iteratively reweighted least squares (weights 1/sqrt(1 + r^2)).
+
+    The ridge weights are ``ridge_shape`` times the mean curvature diag(J^T J) of the first
+    iteration (Marquardt 1963, with Tikhonov stabilisation of the basis coefficients).
+    """
+    r = resid(theta)
+    w = None
+    lam = 1e-3
+    for _ in range(max_iter):
+        J = jac(theta, r)
+        irls = 1.0 / np.sqrt(1.0 + r * r)
+        A = J.T @ (J * irls[:, None])
+        if w is None:
+            w = ridge_shape * max(float(np.mean(np.diag(A))), 1e-12)
+            cost = float(np.sum(robust_loss(r)) + 0.5 * np.sum(w * theta ** 2))
+        g = J.T @ (irls * r) + w * theta
+        A = A + np.diag(w)
+        d = np.diag(A).copy() + 1e-12
+        improved = False
+        for _ in range(8):
+            try:
+                step = np.linalg.solve(A + lam * np.diag(d), -g)
+            except np.linalg.LinAlgError:
+                lam *= 10
+                continue
+            new = np.clip(theta + step, lo, hi)
+            rn = resid(new)
+            cn = float(np.sum(robust_loss(rn)) + 0.5 * np.sum(w * new ** 2))
+            if np.isfinite(cn) and cn < cost:
+                rel = (cost - cn) / max(cost, 1e-300)
+                theta, r, cost = new, rn, cn
+                lam = max(lam / 5, 1e-9)
+                improved = True
+                break
+            lam *= 6
+        if not improved or rel < tol:
+            break
+    return theta, cost
+
+
+# --------------------------------------------------------------------------- paired tests
+def _sign_patterns(g, n_draw, seed):
+    if g <= 12:
+        return 1.0 - 2.0 * ((np.arange(2 ** g)[:, None] >> np.arange(g)) & 1)
+    rng = np.random.default_rng(seed)
+    return rng.choice([-1.0, 1.0], size=(n_draw, g))
+
+
+def _t(d):
+    s = np.sqrt(np.sum(d * d))
+    return float(np.sum(d) / s) if s > 0 else 0.0
+
+
+def paired_p(d, n_draw=999, seed=0):
+    """One-sided p of a paired sign-flip test that the per-group differences d are positive.
+
+    d = error of the reference minus error of the candidate per group; statistic
+    T = sum(d)/sqrt(sum(d^2)); exact for <= 12 groups, else ``n_draw`` random sign patterns.
+    """
+    d = np.asarray(d, float)
+    if not np.any(d):
+        return 1.0
+    S = _sign_patterns(len(d), n_draw, seed)
+    t0 = _t(d)
+    null = (S @ d) / np.sqrt(np.sum(d * d))
+    if len(d) <= 12:
+        return float(np.mean(null >= t0 - 1e-12))
+    return float((1 + np.sum(null >= t0 - 1e-12)) / (len(null) + 1))
+
+
+def paired_max_p(D, n_draw=999, seed=0):
+    """Family-wise p of each column of D (groups x terms): max-T sign-flip test (same flips)."""
+    D = np.asarray(D, float)
+    if D.size == 0:
+        return np.array([])
+    S = _sign_patterns(D.shape[0], n_draw, seed)
+    norms = np.sqrt(np.sum(D * D, axis=0))
+    norms[norms == 0] = np.inf
+    t0 = D.sum(axis=0) / norms
+    null = ((S @ D) / norms).max(axis=1)
+    if D.shape[0] <= 12:
+        return np.array([float(np.mean(null >= t - 1e-12)) for t in t0])
+    return np.array([float((1 + np.sum(null >= t - 1e-12)) / (len(null) + 1)) for t in t0])
