@@ -79,7 +79,9 @@ def summary_line(red: dict) -> str:
     if "bekker" not in red or red.get("sizes") is None:
         return f"{head}{len(runs)} runs, {fitted} fitted: {red.get('not_fitted') or red.get('not_pooled', '')}"
     b, keq = red["bekker"], red["wong_keq"]
-    text = (f"{head}{len(runs)} runs ({fitted} fitted), {len(red['sizes'])} plate size(s): n {_num(b['n'], '.3f')}, "
+    count = f"{len(runs)} run{'s' if len(runs) != 1 else ''} ({fitted} fitted)"
+    sizes = f"{len(red['sizes'])} plate size{'s' if len(red['sizes']) != 1 else ''}"
+    text = (f"{head}{count}, {sizes}: n {_num(b['n'], '.3f')}, "
             f"kc {_num(b['kc_kN_m_n1'], '.4g')} kN/m^(n+1), kphi {_num(b['kphi_kN_m_n2'], '.4g')} kN/m^(n+2), "
             f"k_eq {_num(keq['keq_kN_m_n2'], '.4g')}, RMSE Bekker {_num(b['rmse_kPa'], '.3g')} / "
             f"per run {_num(red['bernstein_rmse_kPa'], '.3g')} kPa; pmax {_num(red['pmax_kPa'], '.4g')} kPa")
