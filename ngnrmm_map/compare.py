@@ -34,8 +34,9 @@ from .config import load_run
 from .errors import InputError, OutputError
 from .grid import target_grid
 from .io.folder import ResultFolder, read_manifest
+from .io.styles import AGREEMENT_CLASSES
 from .io.verify import verify_geotiff, verify_geotiff_readable, verify_png, writing
-from .io.writers import FLOAT_NODATA, OutputSpec, to_cog
+from .io.writers import FLOAT_NODATA, OutputSpec, describe_band, to_cog, write_style
 from .pipeline import build_inputs
 from .terrain import grade_layer
 
@@ -50,11 +51,12 @@ SLOPE_BANDS = (0.0, 10.0, 20.0, 30.0, 40.0, np.inf)
 OUTPUTS = (
     OutputSpec("go_agreement.tif", "agreement", "uint8", AGREEMENT_NODATA,
                "GO agreement of run A and run B (1 both GO, 2 both NOGO, 3 A-only GO, 4 B-only GO)", "class",
-               "NEAREST"),
+               "NEAREST", classes=AGREEMENT_CLASSES),
     OutputSpec("smg_difference_kph.tif", "smg_difference_kph", "float32", FLOAT_NODATA,
                "speed made good of run A minus run B", "km/h", "AVERAGE"),
 )
-FILES = tuple(o.name for o in OUTPUTS) + ("summary.csv", "compare.json", "quicklook.png", "manifest.json")
+FILES = tuple(o.name for o in OUTPUTS) + tuple(o.style_name for o in OUTPUTS if o.style_name) + (
+    "summary.csv", "compare.json", "quicklook.png", "manifest.json")
 
 
 def band_label(i: int, bands=MOISTURE_BANDS) -> str:
@@ -219,14 +221,14 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
                 for q, v in enumerate((smg_a[ok], smg_b[ok], diff[ok])):
                     np.add.at(slope_sums, (si, q), v)
             for ds, spec in ((da_, OUTPUTS[0]), (dd, OUTPUTS[1])):
-                ds.set_band_description(1, spec.description)
+                describe_band(ds, spec)
                 ds.update_tags(**_tags(spec, a, b), run_id=folder.run_id)
-                ds.update_tags(1, units=spec.units)
         for stage, spec in (("stage-agree.tif", OUTPUTS[0]), ("stage-diff.tif", OUTPUTS[1])):
             with writing(tmp / spec.name):
                 to_cog(tmp / stage, tmp / spec.name, spec, grid)
                 (tmp / stage).unlink()
             verify_geotiff(tmp / spec.name, width=width, height=height, dtype=spec.dtype, run_id=folder.run_id)
+            write_style(tmp, spec)
 
         table = summary_table(counts, sums)
         with writing(tmp / "summary.csv"):

@@ -26,6 +26,7 @@ from .config import ResolvedRun
 from .errors import InputError
 from .grid import Grid, target_grid
 from .io.folder import ResultFolder, checkpoint
+from .io.styles import GO_CLASSES, LIMITING_CLASSES
 from .io.verify import verify_geotiff, verify_png, writing
 from .io.writers import (
     FLOAT_NODATA,
@@ -35,8 +36,10 @@ from .io.writers import (
     blocksize,
     cast_for,
     check_free_space,
+    describe_band,
     estimate_output_bytes,
     to_cog,
+    write_style,
 )
 from .kernel import MAP_FIELDS, run_map_kernel
 from .manifest import Stats
@@ -62,13 +65,15 @@ ST, CI = "simple_terramechanics", "cone_index"
 
 
 OUTPUTS = (
-    OutputSpec("go_nogo.tif", "go", "uint8", codes.UINT8_NODATA, "GO/NOGO (1 GO, 0 NOGO)", "class", "NEAREST"),
+    OutputSpec("go_nogo.tif", "go", "uint8", codes.UINT8_NODATA, "GO/NOGO (1 GO, 0 NOGO)", "class", "NEAREST",
+               classes=GO_CLASSES),
     OutputSpec("speed_made_good_kph.tif", "speed_kph", "float32", FLOAT_NODATA,
                "speed made good (harmonic mean of up- and downhill speed on the steepest slope; 0 where NOGO)", "km/h", "AVERAGE"),
     OutputSpec("limiting_factor.tif", "limiting_factor", "uint8", codes.UINT8_NODATA,
-               "limiting factor of speed or cause of NOGO", "class", "NEAREST"),
+               "limiting factor of speed or cause of NOGO", "class", "NEAREST", classes=LIMITING_CLASSES),
     OutputSpec("go_50_passes.tif", "go_50_passes", "uint8", codes.UINT8_NODATA,
-               "GO for 50 passes (1: RCI >= VCI50 and GO, 0 otherwise)", "class", "NEAREST", models=(CI,)),
+               "GO for 50 passes (1: RCI >= VCI50 and GO, 0 otherwise)", "class", "NEAREST", models=(CI,),
+               classes=GO_CLASSES),
     OutputSpec("sinkage_m.tif", "sinkage_m", "float32", FLOAT_NODATA, "static wheel sinkage", "m", "AVERAGE", True,
                models=(ST,)),
     OutputSpec("rci_psi.tif", "rci_psi", "float32", FLOAT_NODATA,
@@ -220,6 +225,7 @@ def _tags(spec: OutputSpec, run: ResolvedRun):
         t["CODE_255"] = "nodata"
     if spec.field in ("go", "go_50_passes"):
         t["code_table"] = json.dumps({1: "GO", 0: "NOGO", 255: "nodata"})
+        t.update(CODE_0="NOGO", CODE_1="GO", CODE_255="nodata")
     return t
 
 
@@ -263,12 +269,14 @@ def output_specs(intermediates: bool, model: str = ST) -> list:
 
 
 #: Every file name a run of any model writes (to recognise a run folder that has no manifest).
-RUN_FILES = tuple(o.name for o in OUTPUTS) + ("manifest.json", "quicklook.png")
+RUN_FILES = tuple(o.name for o in OUTPUTS) + tuple(o.style_name for o in OUTPUTS if o.style_name) + (
+    "manifest.json", "quicklook.png")
 
 
 def output_names(specs, quicklook: bool) -> list:
-    """The files a run with ``specs`` writes, manifest last."""
-    return [s.name for s in specs] + (["quicklook.png"] if quicklook else []) + ["manifest.json"]
+    """The files a run with ``specs`` writes (GeoTIFFs, their QGIS styles), manifest last."""
+    styles = [s.style_name for s in specs if s.style_name]
+    return [s.name for s in specs] + styles + (["quicklook.png"] if quicklook else []) + ["manifest.json"]
 
 
 #: GDAL block cache for a run [MB]: GDAL's default (5 % of RAM) lets dirty output blocks pile up
@@ -381,9 +389,8 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
             with writing(stage):
                 ds = rasterio.open(stage, "w", **prof)
                 datasets.append(ds)
-                ds.set_band_description(1, spec.description)
+                describe_band(ds, spec)
                 ds.update_tags(**_tags(spec, run), run_id=folder.run_id)
-                ds.update_tags(1, units=spec.units)
             targets.append(WindowWriter(ds, lock, cast_for(spec)))
         # One store target takes each chunk's whole stack: it writes every output window and adds
         # the chunk to the summary, so a chunk is released as soon as it is written (no
@@ -418,6 +425,8 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
             to_cog(stage, dst, spec, grid)
             stage.unlink()
         verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=folder.run_id)
+        with writing(tmp_dir / (spec.style_name or spec.name)):
+            write_style(tmp_dir, spec, speed_max=run.vehicle.max_speed_kph)
         checkpoint("cog:" + spec.name)
     timings["cog_s"] = time.perf_counter() - t2
     return stats

@@ -8,8 +8,7 @@ import numpy as np
 import rasterio
 
 from .codes import LIMITING_FACTORS
-
-_LF_COLOURS = {1: "#2c7bb6", 2: "#abd9e9", 3: "#d7191c", 4: "#8c510a", 5: "#fdae61", 6: "#8c8c8c", 7: "#762a83", 8: "#f781bf"}
+from .io.styles import GO_CLASSES, LIMITING_COLOURS, NOGO_GREY
 
 
 def _read_small(path: Path, max_side=800):
@@ -34,20 +33,26 @@ def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 3)
     fig.subplots_adjust(left=0.05, right=0.93, bottom=0.1, top=0.88, wspace=0.5)
-    cm = ListedColormap(["#d7191c", "#1a9641"])
+    cm = ListedColormap([GO_CLASSES[0][1], GO_CLASSES[1][1]])
     im = axes[0].imshow(go, cmap=cm, vmin=-0.5, vmax=1.5, extent=ext, interpolation="nearest")
     cb = fig.colorbar(im, ax=axes[0], ticks=[0, 1], shrink=0.8)
     cb.ax.set_yticklabels(["NOGO", "GO"])
     gf = float(np.ma.mean(go == 1)) if go.count() else float("nan")
     axes[0].set_title(f"GO/NOGO (GO on {100 * gf:.1f}%)")
-    im = axes[1].imshow(smg, cmap="viridis", extent=ext, interpolation="nearest")
-    fig.colorbar(im, ax=axes[1], label="km/h", shrink=0.8)
+    # NOGO (0 km/h) in grey below the ramp, not as its slowest colour
+    from matplotlib import colormaps
+    smg_max = float(smg.max()) if smg.count() else 1.0
+    im = axes[1].imshow(smg, cmap=colormaps["viridis"].with_extremes(under=NOGO_GREY), vmin=min(0.01, smg_max / 2),
+                        vmax=max(smg_max, 0.02), extent=ext, interpolation="nearest")
+    fig.colorbar(im, ax=axes[1], label="km/h (grey: NOGO)", shrink=0.8, extend="min")
     axes[1].set_title("speed made good")
-    keys = sorted(LIMITING_FACTORS)
-    cmap = ListedColormap([_LF_COLOURS[k] for k in keys])
-    norm = BoundaryNorm([k - 0.5 for k in keys] + [keys[-1] + 0.5], cmap.N)
-    im = axes[2].imshow(lf, cmap=cmap, norm=norm, extent=ext, interpolation="nearest")
-    cb = fig.colorbar(im, ax=axes[2], ticks=keys, shrink=0.8)
+    # only the limiting factors present in the map
+    keys = sorted(int(k) for k in np.unique(lf.compressed()) if int(k) in LIMITING_FACTORS) or sorted(LIMITING_FACTORS)
+    cmap = ListedColormap([LIMITING_COLOURS[k] for k in keys])
+    lf_index = np.ma.masked_array(np.searchsorted(keys, lf.filled(keys[0])), mask=np.ma.getmaskarray(lf))
+    norm = BoundaryNorm(np.arange(len(keys) + 1) - 0.5, cmap.N)
+    im = axes[2].imshow(lf_index, cmap=cmap, norm=norm, extent=ext, interpolation="nearest")
+    cb = fig.colorbar(im, ax=axes[2], ticks=range(len(keys)), shrink=0.8)
     cb.ax.set_yticklabels([LIMITING_FACTORS[k] for k in keys])
     axes[2].set_title("limiting factor")
     for ax in axes:

@@ -17,6 +17,7 @@ from rasterio.shutil import copy as rio_copy
 
 from ..errors import OutputError
 from ..grid import Grid
+from .styles import colour_table, qml_paletted, qml_speed
 
 FLOAT_NODATA = -9999.0
 #: GDAL block cache of the COG conversion [MB]: the copy streams tile by tile, and a large cache
@@ -35,6 +36,32 @@ class OutputSpec:
     resampling: str
     intermediate: bool = False
     models: tuple = ("simple_terramechanics", "cone_index")   # the soil models that write this output
+    classes: dict | None = None     # class outputs: {code: (label, "#rrggbb")}, for colours and styles
+
+    @property
+    def style_name(self) -> str | None:
+        """The ``.qml`` beside the output that QGIS loads with it (class outputs and speed)."""
+        return self.name[:-4] + ".qml" if self.classes or self.field.startswith("speed") else None
+
+
+def describe_band(ds, spec: OutputSpec) -> None:
+    """Band description, GDAL unit type (what QGIS and gdalinfo show), ``units`` tag and, for
+    class outputs, the colour table."""
+    ds.set_band_description(1, spec.description)
+    ds.units = (spec.units,)
+    ds.update_tags(1, units=spec.units)
+    if spec.classes:
+        ds.write_colormap(1, colour_table(spec.classes))
+
+
+def write_style(folder: Path, spec: OutputSpec, speed_max: float = 100.0) -> str | None:
+    """Write the QGIS style of ``spec`` into ``folder``; returns its file name (None: no style)."""
+    name = spec.style_name
+    if name is None:
+        return None
+    xml = qml_paletted(spec.classes) if spec.classes else qml_speed(speed_max, spec.units)
+    (folder / name).write_text(xml)
+    return name
 
 
 class WindowWriter:

@@ -1,0 +1,69 @@
+"""How the outputs look in QGIS: colour tables for class rasters and ``.qml`` styles beside them.
+
+QGIS loads ``NAME.qml`` beside ``NAME.tif`` on its own, so an output opens styled: class rasters
+as a paletted, labelled layer (the GeoTIFF's colour table carries the same colours for other
+GIS), the speed map as a colour ramp in which NOGO (0 km/h) is a grey of its own rather than the
+slowest colour. The style files are QGIS 3 layer styles (``<qgis>`` root, ``pipe/rasterrenderer``).
+"""
+
+from __future__ import annotations
+
+from xml.sax.saxutils import quoteattr
+
+from .. import codes
+
+#: Colours of the classes of each class output: field -> {code: (label, "#rrggbb")}.
+GO_CLASSES = {0: ("NOGO", "#d7191c"), 1: ("GO", "#1a9641")}
+LIMITING_COLOURS = {1: "#2c7bb6", 2: "#abd9e9", 3: "#d7191c", 4: "#8c510a", 5: "#fdae61", 6: "#8c8c8c",
+                    7: "#762a83", 8: "#f781bf"}
+LIMITING_CLASSES = {k: (v, LIMITING_COLOURS[k]) for k, v in codes.LIMITING_FACTORS.items()}
+AGREEMENT_CLASSES = {1: ("both GO", "#1a9641"), 2: ("both NOGO", "#d7191c"), 3: ("A-only GO", "#2c7bb6"),
+                     4: ("B-only GO", "#fdae61")}
+
+#: The speed ramp (viridis at five stops) and the colour of NOGO cells (0 km/h).
+SPEED_RAMP = ("#440154", "#3b528b", "#21918c", "#5ec962", "#fde725")
+NOGO_GREY = "#bdbdbd"
+
+
+def rgba(colour: str) -> tuple:
+    """``"#rrggbb"`` as an (r, g, b, 255) tuple for a GDAL colour table."""
+    return tuple(int(colour[i:i + 2], 16) for i in (1, 3, 5)) + (255,)
+
+
+def colour_table(classes: dict) -> dict:
+    """A GDAL colour table {code: (r, g, b, a)} of a class output."""
+    return {int(k): rgba(c) for k, (_, c) in classes.items()}
+
+
+def _qgis(renderer: str) -> str:
+    return ("<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>\n"
+            '<qgis version="3.22" styleCategories="AllStyleCategories">\n'
+            f"  <pipe>\n{renderer}  </pipe>\n  <blendMode>0</blendMode>\n</qgis>\n")
+
+
+def qml_paletted(classes: dict) -> str:
+    """A QGIS paletted (unique values) style: one labelled entry per class code."""
+    entries = "".join(f'        <paletteEntry value="{int(k)}" color="{c}" alpha="255" label={quoteattr(lab)}/>\n'
+                      for k, (lab, c) in sorted(classes.items()))
+    return _qgis('    <rasterrenderer type="paletted" band="1" opacity="1" alphaBand="-1" nodataColor="">\n'
+                 "      <rasterTransparency/>\n"
+                 f"      <colorPalette>\n{entries}      </colorPalette>\n"
+                 "    </rasterrenderer>\n")
+
+
+def qml_speed(vmax: float, units: str = "km/h") -> str:
+    """A QGIS pseudocolour style for speed made good: NOGO (0) grey, then a ramp up to ``vmax``."""
+    vmax = max(float(vmax), 1.0)
+    eps = min(0.01, vmax / 1000)
+    stops = [(0.0, NOGO_GREY, "NOGO (0)"), (eps, SPEED_RAMP[0], f"{eps:g} {units}")]
+    stops += [(vmax * i / (len(SPEED_RAMP) - 1), c, f"{vmax * i / (len(SPEED_RAMP) - 1):.0f} {units}")
+              for i, c in enumerate(SPEED_RAMP) if i > 0]
+    items = "".join(f'            <item value="{v:.6g}" color="{c}" alpha="255" label={quoteattr(lab)}/>\n'
+                    for v, c, lab in stops)
+    return _qgis(f'    <rasterrenderer type="singlebandpseudocolor" band="1" opacity="1" alphaBand="-1" '
+                 f'classificationMin="0" classificationMax="{vmax:.6g}" nodataColor="">\n'
+                 "      <rasterTransparency/>\n"
+                 f'      <rastershader>\n        <colorrampshader colorRampType="INTERPOLATED" '
+                 f'classificationMode="1" clip="0" minimumValue="0" maximumValue="{vmax:.6g}">\n'
+                 f"{items}        </colorrampshader>\n      </rastershader>\n"
+                 "    </rasterrenderer>\n")

@@ -1,0 +1,75 @@
+"""Outputs open styled in QGIS: colour tables, GDAL units and .qml styles beside the GeoTIFFs."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+
+import pytest
+import rasterio
+from click.testing import CliRunner
+
+from conftest import make_theatre
+from ngnrmm_map import codes
+from ngnrmm_map.cli.main import cli
+from ngnrmm_map.io.styles import AGREEMENT_CLASSES, GO_CLASSES, LIMITING_CLASSES, NOGO_GREY, qml_speed, rgba
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("styles")
+    cfg = make_theatre(root / "t")
+    out = root / "out"
+    r = CliRunner().invoke(cli, ["run", str(cfg), "--out", str(out), "--quiet"])
+    assert r.exit_code == 0, r.output
+    return out
+
+
+def _palette(qml):
+    root = ET.parse(qml).getroot()
+    ren = root.find("pipe/rasterrenderer")
+    return ren.get("type"), {int(e.get("value")): (e.get("label"), e.get("color")) for e in ren.iter("paletteEntry")}
+
+
+@pytest.mark.parametrize("name,classes", [("go_nogo", GO_CLASSES), ("limiting_factor", LIMITING_CLASSES)])
+def test_class_outputs_are_paletted_and_labelled(run_dir, name, classes):
+    kind, entries = _palette(run_dir / f"{name}.qml")
+    assert kind == "paletted" and entries == classes
+    with rasterio.open(run_dir / f"{name}.tif") as ds:
+        cmap = ds.colormap(1)
+        assert all(cmap[k] == rgba(c) for k, (_, c) in classes.items())
+        assert ds.units == ("class",)
+        tags = ds.tags()
+    labels = {k: lab for k, (lab, _) in entries.items()}
+    if name == "go_nogo":
+        assert labels == {0: "NOGO", 1: "GO"} and tags["CODE_1"] == "GO" and tags["CODE_0"] == "NOGO"
+    else:
+        assert labels == codes.LIMITING_FACTORS and tags["CODE_3"] == "traction"
+    m = json.loads((run_dir / "manifest.json").read_text())
+    assert f"{name}.qml" in m["outputs"]
+
+
+def test_speed_style_shows_nogo_apart_from_the_slowest_speed(run_dir):
+    root = ET.parse(run_dir / "speed_made_good_kph.qml").getroot()
+    ren = root.find("pipe/rasterrenderer")
+    assert ren.get("type") == "singlebandpseudocolor"
+    items = [(float(i.get("value")), i.get("color"), i.get("label")) for i in ren.iter("item")]
+    assert items[0] == (0.0, NOGO_GREY, "NOGO (0)")
+    assert 0 < items[1][0] < 0.1 and items[1][1] != NOGO_GREY
+    assert items[-1][0] == pytest.approx(80.0)            # the light 4x4's top speed [km/h]
+    assert [v for v, _, _ in items] == sorted(v for v, _, _ in items)
+    with rasterio.open(run_dir / "speed_made_good_kph.tif") as ds:
+        assert ds.units == ("km/h",)
+    with rasterio.open(run_dir / "sinkage_m.tif") as ds:
+        assert ds.units == ("m",)
+
+
+def test_speed_ramp_follows_its_maximum():
+    a, b = qml_speed(30.0), qml_speed(120.0)
+    top = [float(ET.fromstring(x.split("\n", 1)[1]).find(".//colorrampshader").get("maximumValue")) for x in (a, b)]
+    assert top == [30.0, 120.0]
+
+
+def test_agreement_classes_cover_the_agreement_codes():
+    from ngnrmm_map.compare import AGREEMENT
+    assert set(AGREEMENT_CLASSES) == set(AGREEMENT)
