@@ -234,9 +234,9 @@ def test_errors_name_file_column_problem(tmp_path):
     one = _plate_frame((0.1,), lambda d: 1000.0, 1.0, runs_per=2)
     f = tmp_path / "one.csv"
     one.to_csv(f, index=False)
-    with pytest.raises(FitError, match="two or more plate sizes") as e:
-        fit_bevameter_files(f)
-    assert "one.csv" in str(e.value) and "plate_diameter_m" in str(e.value)
+    # one plate size: the per-run and common fits, Bekker's kc and kphi not identifiable (null, with why)
+    res, _, _ = fit_bevameter_files(f, n_boot=0)
+    assert res["bekker"]["kc_kN_m_n1"] is None and "one plate size" in res["bekker"]["not_identifiable"]
     bad = one.drop(columns=["pressure_kPa"])
     bad.to_csv(f, index=False)
     with pytest.raises(FitError, match="column 'pressure_kPa'.*missing"):
@@ -282,8 +282,8 @@ def test_cli_fit_bevameter(tmp_path):
 def test_cli_errors_exit_2(tmp_path):
     one = tmp_path / "one.csv"
     _plate_frame((0.1,), lambda d: 1000.0, 1.0).to_csv(one, index=False)
-    r = _run("fit-bevameter", one, "--json", tmp_path / "o.json")
-    assert r.exit_code == 2 and "one.csv" in r.output and "plate sizes" in r.output
+    r = _run("fit-bevameter", one, "--json", tmp_path / "o1.json")
+    assert r.exit_code == 0 and "kc n/a" in r.output
     plates = tmp_path / "p.csv"
     _plate_frame((0.1, 0.2), lambda d: 100.0 / d + 900.0, 1.0).to_csv(plates, index=False)
     shear = tmp_path / "s.csv"
