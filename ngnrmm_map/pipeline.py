@@ -13,6 +13,7 @@ import threading
 import time
 import warnings
 from contextlib import nullcontext
+from dataclasses import dataclass
 from pathlib import Path
 
 import dask
@@ -284,6 +285,44 @@ def output_names(specs, quicklook: bool) -> list:
 GDAL_CACHE_MB = 256
 
 
+@dataclass
+class MapGraph:
+    """A theatre's lazy map: the target grid, the inputs' paths and the dask stack of
+    :data:`BLOCK_FIELDS` (one chunk's model call per block; nothing is read until computed)."""
+
+    grid: Grid
+    paths: dict
+    stack: da.Array
+    skipped_extensions: list
+    block_fn: object
+    block_kw: dict
+
+    def warm_up(self, progress=False) -> float:
+        """Compile the model's kernels on one cell [s] (see :func:`warm_up`)."""
+        return warm_up(self.block_fn, progress, **self.block_kw)
+
+
+def build_map(run: ResolvedRun, chunks=None, io_only=False) -> MapGraph:
+    """Check the run's grid, inputs and vehicle and build its lazy map (no chunk is computed)."""
+    chunks = int(chunks or run.config.chunks)
+    db = SoilDatabase.from_csv(run.database_path)
+    grid = target_grid(run)
+    layers, paths = build_inputs(run, grid, chunks)
+    grade = grade_layer(paths["dem"], grid, chunks)
+    gear = Gear.from_vehicle(run.vehicle)
+    if run.model.name == CI:
+        from .cone_index_model import check_vehicle
+        check_vehicle(run.vehicle)        # configuration errors before any chunk is computed
+    model_opts, skipped_ext = map_extensions(run.model)
+    block_fn = _io_block if io_only else _model_block
+    kw = dict(db=db, gear=gear, options=model_opts, paths=paths, vehicle=run.vehicle)
+    stack = da.map_blocks(
+        block_fn, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
+        layers["layer_depth"], grade, **kw, dtype=np.float32, meta=np.empty((0, 0, 0), np.float32),
+        new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
+    return MapGraph(grid, paths, stack, skipped_ext, block_fn, kw)
+
+
 def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, progress=True,
                  scheduler="threads", intermediates=None, io_only=False) -> dict:
     """Map a theatre: read and align inputs, evaluate the model, write outputs atomically.
@@ -304,28 +343,16 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
     specs = output_specs(intermediates, run.model.name)
     names = output_names(specs, run.config.outputs.quicklook)
 
-    db = SoilDatabase.from_csv(run.database_path)
-    grid = target_grid(run)
-    layers, paths = build_inputs(run, grid, chunks)
-    grade = grade_layer(paths["dem"], grid, chunks)
-    gear = Gear.from_vehicle(run.vehicle)
-    if run.model.name == CI:
-        from .cone_index_model import check_vehicle
-        check_vehicle(run.vehicle)        # configuration errors before any chunk is computed
-    model_opts, skipped_ext = map_extensions(run.model)
+    m = build_map(run, chunks, io_only=io_only)
+    grid, paths, skipped_ext = m.grid, m.paths, m.skipped_extensions
     inputs = [Path(p) for p in paths.values() if not p.startswith("(constant")]
     inputs += [run.path, run.vehicle_path, run.database_path, run.model_config_path]
 
     with ResultFolder(out_dir, known=RUN_FILES, overwrite=overwrite, inputs=inputs, what="run") as folder:
         check_free_space(folder.path, estimate_output_bytes(grid, specs))
         timings["setup_s"] = time.perf_counter() - t0
-        block_fn = _io_block if io_only else _model_block
-        kw = dict(db=db, gear=gear, options=model_opts, paths=paths, vehicle=run.vehicle)
-        timings["compile_s"] = warm_up(block_fn, progress, **kw)
-        stack = da.map_blocks(
-            block_fn, layers["uscs"], layers["moisture"], layers["density"], layers["temperature"],
-            layers["layer_depth"], grade, **kw, dtype=np.float32, meta=np.empty((0, 0, 0), np.float32),
-            new_axis=0, chunks=((len(BLOCK_FIELDS),),) + layers["dem"].chunks)
+        timings["compile_s"] = m.warm_up(progress)
+        stack = m.stack
         stats = _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progress, timings)
         summary = run_manifest.summary(stats)
         if skipped_ext:

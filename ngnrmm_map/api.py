@@ -1,0 +1,127 @@
+"""The Python API: a theatre's map as a lazy xarray Dataset, written as the CLI writes it.
+
+>>> ds = map_theatre("configs/sample.yaml")              # doctest: +SKIP
+>>> ds["speed_kph"].sel(x=745000, y=4050000, method="nearest").item()   # doctest: +SKIP
+>>> write(ds, "out/api")                                  # doctest: +SKIP
+>>> predict(pd.DataFrame({"uscs": ["SM"], "moisture_pct": [12], "dry_density_g_cm3": [1.5],
+...                       "vehicle": ["light_utility_4x4"]}))  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+
+def map_theatre(config, *, chunks=None, model=None, model_config=None):
+    """The map of the theatre described by the run configuration ``config`` (a YAML path).
+
+    Returns a lazy, dask-backed :class:`xarray.Dataset` on the target grid: one variable per
+    output field of the model (``go``, ``speed_kph``, ``limiting_factor``, the intermediates),
+    float32 with NaN where there is no data, each with ``units`` and ``description``; cell-centre
+    coordinates ``x``, ``y`` [m] and the CRS (``spatial_ref``, readable by rioxarray as
+    ``ds.rio.crs``). Nothing is read until a value is computed. ``model`` (a name) and
+    ``model_config`` (a YAML path) override the configuration's model, as on the command line.
+    """
+    import xarray as xr
+
+    from .config import load_run
+    from .pipeline import BLOCK_FIELDS, build_map, output_specs
+
+    run = load_run(config, model_override=model_config, model_name=model)
+    m = build_map(run, chunks)
+    m.warm_up()
+    g = m.grid
+    x = g.transform.c + g.transform.a * (np.arange(g.width) + 0.5)
+    y = g.transform.f + g.transform.e * (np.arange(g.height) + 0.5)
+    idx = {f: i for i, f in enumerate(BLOCK_FIELDS)}
+    data = {}
+    for spec in output_specs(True, run.model.name):
+        data[spec.field] = xr.DataArray(
+            m.stack[idx[spec.field]], dims=("y", "x"),
+            attrs={"units": spec.units, "long_name": spec.description, "description": spec.description,
+                   "output": spec.name, "grid_mapping": "spatial_ref"})
+    ds = xr.Dataset(data, coords={"x": ("x", x, {"units": "m"}), "y": ("y", y, {"units": "m"})})
+    ds = ds.assign_coords(spatial_ref=xr.DataArray(0, attrs={"crs_wkt": g.crs.to_wkt(), "spatial_ref": g.crs.to_wkt()}))
+    ds.attrs.update(run_name=run.config.name, vehicle=run.vehicle.name, model=run.model.name,
+                    config_file=str(Path(run.path).resolve()))
+    return ds
+
+
+def write(ds, out_dir, overwrite: bool = False) -> dict:
+    """Write the map variables of ``ds`` (from :func:`map_theatre`, possibly a subset of its
+    variables) as COGs into ``out_dir``, through the same staging, read-back and atomic commit
+    as ``ngnrmm-map run``. Returns the manifest (``run_id``, ``outputs``)."""
+    import dask
+    import dask.array as da
+    import rasterio
+    from affine import Affine
+    from rasterio.crs import CRS
+
+    from .grid import Grid
+    from .io.folder import ResultFolder
+    from .io.verify import verify_geotiff, writing
+    from .io.writers import WindowWriter, cast_for, describe_band, to_cog, write_style
+    from .pipeline import OUTPUTS, RUN_FILES
+
+    specs = [s for s in OUTPUTS if s.field in ds.data_vars]
+    if not specs:
+        raise InputError(f"no map variables to write (known: {', '.join(sorted({s.field for s in OUTPUTS}))})",
+                         layer="dataset")
+    x, y = ds["x"].values, ds["y"].values
+    if len(x) < 2 or len(y) < 2:
+        raise InputError("the dataset needs at least 2 x 2 cells to locate its grid", layer="dataset")
+    dx, dy = float(x[1] - x[0]), float(y[1] - y[0])
+    crs = CRS.from_wkt(ds["spatial_ref"].attrs["crs_wkt"])
+    grid = Grid(crs, Affine(dx, 0.0, float(x[0]) - dx / 2, 0.0, dy, float(y[0]) - dy / 2), len(x), len(y))
+    with ResultFolder(out_dir, known=RUN_FILES, overwrite=overwrite, what="map") as folder:
+        lock, datasets, sources, targets = threading.Lock(), [], [], []
+        try:
+            for spec in specs:
+                stage = folder.stage / ("stage-" + spec.name)
+                with writing(stage):
+                    d = rasterio.open(stage, "w", driver="GTiff", width=grid.width, height=grid.height, count=1,
+                                      dtype=spec.dtype, crs=grid.crs, transform=grid.transform, nodata=spec.nodata,
+                                      tiled=True, blockxsize=256, blockysize=256, BIGTIFF="IF_SAFER")
+                    datasets.append(d)
+                    describe_band(d, spec)
+                    d.update_tags(units=spec.units, run_id=folder.run_id, **{k: str(v) for k, v in ds.attrs.items()})
+                sources.append(da.asarray(ds[spec.field].data))
+                targets.append(WindowWriter(d, lock, cast_for(spec)))
+            with writing(folder.stage / "stage-*.tif", "the staged GeoTIFFs"), np.errstate(all="ignore"):
+                dask.compute(da.store(sources, targets, lock=False, compute=False))
+                for d in datasets:
+                    d.close()
+        finally:
+            for d in datasets:
+                if not d.closed:
+                    d.close()
+        names = []
+        for spec in specs:
+            stage, dst = folder.stage / ("stage-" + spec.name), folder.stage / spec.name
+            with writing(dst):
+                to_cog(stage, dst, spec, grid)
+                stage.unlink()
+                style = write_style(folder.stage, spec)
+            verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=folder.run_id)
+            names += [spec.name] + ([style] if style else [])
+        manifest = {"kind": "map", "dataset_attrs": dict(ds.attrs)}
+        folder.commit(names + ["manifest.json"], manifest)
+    return {"run_id": folder.run_id, "outputs": names + ["manifest.json"], **manifest}
+
+
+def predict(df, **kw):
+    """Predict the rows of a conditions table (a pandas DataFrame, the ``predict`` columns) with
+    the packaged soil database and vehicles unless ``db`` / ``vehicles_dir`` / ``options`` are
+    given; returns the table with the predicted columns appended."""
+    from .soil.database import SoilDatabase
+    from .table import default_config_path, predict_frame
+
+    if "db" not in kw and "uscs" in df.columns:
+        kw["db"] = SoilDatabase.from_csv(default_config_path("st_database.csv"))
+    kw.setdefault("vehicles_dir", default_config_path("vehicles"))
+    return predict_frame(df, **kw)
