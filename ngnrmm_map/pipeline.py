@@ -271,13 +271,14 @@ def output_specs(intermediates: bool, model: str = ST) -> list:
 
 #: Every file name a run of any model writes (to recognise a run folder that has no manifest).
 RUN_FILES = tuple(o.name for o in OUTPUTS) + tuple(o.style_name for o in OUTPUTS if o.style_name) + (
-    "manifest.json", "quicklook.png")
+    "manifest.json", "quicklook.png", "stac-item.json")
 
 
 def output_names(specs, quicklook: bool) -> list:
     """The files a run with ``specs`` writes (GeoTIFFs, their QGIS styles), manifest last."""
     styles = [s.style_name for s in specs if s.style_name]
-    return [s.name for s in specs] + styles + (["quicklook.png"] if quicklook else []) + ["manifest.json"]
+    return [s.name for s in specs] + styles + ["stac-item.json"] + (["quicklook.png"] if quicklook else []) + [
+        "manifest.json"]
 
 
 #: GDAL block cache for a run [MB]: GDAL's default (5 % of RAM) lets dirty output blocks pile up
@@ -360,6 +361,11 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
         if run.model.name == CI:
             summary.update(run_manifest.ci_summary(run, stats))
         tmp_dir = folder.stage
+        from .io.stac import write_stac_item
+        with writing(tmp_dir / "stac-item.json"):
+            write_stac_item(tmp_dir, [n for n in names if n.endswith((".tif", ".qml"))], folder.run_id,
+                            {"ngnrmm:model": run.model.name, "ngnrmm:vehicle": run.vehicle.name,
+                             "ngnrmm:run_name": run.config.name, "ngnrmm:go_fraction": summary["go_fraction"]})
         if run.config.outputs.quicklook:
             t3 = time.perf_counter()
             from .quicklook import write_quicklook

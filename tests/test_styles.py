@@ -73,3 +73,25 @@ def test_speed_ramp_follows_its_maximum():
 def test_agreement_classes_cover_the_agreement_codes():
     from ngnrmm_map.compare import AGREEMENT
     assert set(AGREEMENT_CLASSES) == set(AGREEMENT)
+
+
+def test_stac_item_names_every_output(run_dir):
+    import pystac
+    from pyproj import Transformer
+
+    item = pystac.Item.from_file(str(run_dir / "stac-item.json"))
+    m = json.loads((run_dir / "manifest.json").read_text())
+    assert item.id == m["run_id"]
+    assert item.properties.get("proj:code") == "EPSG:32616" or item.properties.get("proj:epsg") == 32616
+    hrefs = {a.href for a in item.assets.values()}
+    tifs = [n for n in m["outputs"] if n.endswith(".tif")]
+    assert {f"./{n}" for n in tifs} <= hrefs and all((run_dir / h[2:]).exists() for h in hrefs)
+    speed = item.assets["speed_made_good_kph"]
+    assert speed.media_type.startswith("image/tiff; application=geotiff; profile=cloud-optimized")
+    assert speed.extra_fields["raster:bands"][0]["unit"] == "km/h"
+    with rasterio.open(run_dir / "go_nogo.tif") as ds:
+        b = ds.bounds
+    lon, lat = Transformer.from_crs(32616, 4326, always_xy=True).transform((b.left + b.right) / 2, (b.bottom + b.top) / 2)
+    x0, y0, x1, y1 = item.bbox
+    assert x0 < lon < x1 and y0 < lat < y1
+    assert "stac-item.json" in m["outputs"]
