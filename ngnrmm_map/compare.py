@@ -343,8 +343,8 @@ def write_compare_quicklook(folder: Path, png: Path, table, label_a: str, label_
 
     from .quicklook import _read_small
 
-    agree, bnds = _read_small(folder / "go_agreement.tif")
-    diff, _ = _read_small(folder / "smg_difference_kph.tif")
+    agree, bnds, _ = _read_small(folder / "go_agreement.tif")
+    diff, _, _ = _read_small(folder / "smg_difference_kph.tif")
     ext = (bnds.left, bnds.right, bnds.bottom, bnds.top)
     colours = ["#1a9641", "#7f7f7f", "#2b83ba", "#d7191c"]
     labels = ["both GO", "both NOGO", "A-only GO", "B-only GO"]

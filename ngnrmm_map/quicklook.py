@@ -15,7 +15,19 @@ def _read_small(path: Path, max_side=800):
     with rasterio.open(path) as src:
         f = max(1, int(np.ceil(max(src.width, src.height) / max_side)))
         a = src.read(1, out_shape=(max(1, src.height // f), max(1, src.width // f)), masked=True)
-        return a, src.bounds
+        return a, src.bounds, src.crs
+
+
+def _scale_bar(ax, b):
+    """A scale bar of a round length (about a fifth of the width) in the lower left corner."""
+    width = b.right - b.left
+    length = 10 ** np.floor(np.log10(width / 5))
+    length *= 5 if width / 5 >= 5 * length else 2 if width / 5 >= 2 * length else 1
+    x0, y0 = b.left + 0.05 * width, b.bottom + 0.06 * (b.top - b.bottom)
+    ax.plot([x0, x0 + length], [y0, y0], color="black", linewidth=3, solid_capstyle="butt")
+    ax.text(x0 + length / 2, y0 + 0.02 * (b.top - b.bottom), f"{length / 1000:g} km" if length >= 1000 else
+            f"{length:g} m", ha="center", va="bottom", fontsize=8,
+            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1})
 
 
 def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None = None):
@@ -25,9 +37,9 @@ def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.figure import Figure
 
-    go, b = _read_small(folder / "go_nogo.tif")
-    smg, _ = _read_small(folder / "speed_made_good_kph.tif")
-    lf, _ = _read_small(folder / "limiting_factor.tif")
+    go, b, crs = _read_small(folder / "go_nogo.tif")
+    smg, _, _ = _read_small(folder / "speed_made_good_kph.tif")
+    lf, _, _ = _read_small(folder / "limiting_factor.tif")
     ext = (b.left, b.right, b.bottom, b.top)
     fig = Figure(figsize=(16, 5.2))
     FigureCanvasAgg(fig)
@@ -55,8 +67,10 @@ def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None
     cb = fig.colorbar(im, ax=axes[2], ticks=range(len(keys)), shrink=0.8)
     cb.ax.set_yticklabels([LIMITING_FACTORS[k] for k in keys])
     axes[2].set_title("limiting factor")
+    where = crs.to_string() if crs else "no CRS"
     for ax in axes:
-        ax.set_xlabel("easting [m]")
+        ax.set_xlabel(f"easting [m], {where}")
+        _scale_bar(ax, b)
         ax.ticklabel_format(style="plain")
         ax.tick_params(labelsize=7)
     axes[0].set_ylabel("northing [m]")
