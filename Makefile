@@ -5,7 +5,7 @@ BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help venv run test sample database clean validate-cmu bench compare
+.PHONY: help venv run test sample database clean validate-cmu bench compare wheel-check
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-10s %s\n", $$1, $$2}'
@@ -27,8 +27,8 @@ test: $(STAMP)  ## run the test suite
 sample: $(STAMP)  ## regenerate the synthetic sample theatre inputs in sample_terrain/
 	$(BIN)/python scripts/make_sample_theatre.py --out sample_terrain
 
-database: $(STAMP)  ## rebuild configs/st_database.csv from ../shared/data/literature
-	$(BIN)/python scripts/build_st_database.py --literature ../shared/data/literature --out configs/st_database.csv
+database: $(STAMP)  ## rebuild the packaged ngnrmm_map/data/st_database.csv from ../shared/data/literature
+	$(BIN)/python scripts/build_st_database.py --literature ../shared/data/literature --out ngnrmm_map/data/st_database.csv
 
 clean:  ## remove the environment and outputs
 	rm -rf $(VENV) out .pytest_cache
@@ -53,3 +53,6 @@ compare: $(STAMP)  ## map the sample theatre with both soil models and compare t
 
 bench: $(STAMP)  ## benchmark: pipeline vs I/O floor, kernel rate, peak RSS (SIZE=8192 by default)
 	$(BIN)/python scripts/bench.py --size $(or $(SIZE),8192) --keep
+
+wheel-check:  ## build the wheel, install it in a fresh venv and run predict and a tiny run from an empty folder (minutes)
+	PYTHON=$(PYTHON) scripts/wheel_check.sh

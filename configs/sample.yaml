@@ -10,7 +10,7 @@ inputs:
   density: sample_terrain/dry_density_g_cm3.tif         # g/cm3
   temperature: sample_terrain/temperature_c.tif         # degC
   layer_depth: sample_terrain/layer_depth_m.tif         # m
-vehicle: configs/vehicles/light_utility_4x4.yaml
-database: configs/st_database.csv
+vehicle: light_utility_4x4          # a packaged vehicle (or the path of a vehicle YAML)
+database: default                  # the packaged soil database (or the path of a database CSV)
 outputs: {dir: out/sample, intermediates: true}
 chunks: 256

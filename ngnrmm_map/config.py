@@ -17,6 +17,7 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, PlainSeriali
 
 from .codes import DEFAULT_USCS_CODES, canonical_class, known_class_names
 from .errors import ConfigError
+from .resources import DEFAULT_DATABASE, resolve_database, resolve_vehicle
 from .physics.extensions import CATALOGUE, WHEEL_QUANTITIES
 
 GRAVITY = 9.80665  # m/s^2
@@ -302,8 +303,10 @@ class RunConfig(_Strict):
     base_dir: Optional[str] = None
     grid: GridSpec = GridSpec(like="dem")
     inputs: Inputs
-    vehicle: str
-    database: str
+    vehicle: str = Field(description="a packaged vehicle name (light_utility_4x4, hmmwv_m1097, wheeled_8x8) or "
+                                     "the path of a vehicle YAML")
+    database: str = Field(DEFAULT_DATABASE, description="'default' (the packaged soil database) or the path of "
+                                                        "a database CSV")
     model: ModelOptions = ModelOptions()
     model_config_path: Optional[str] = Field(None, alias="model_config")
     outputs: Outputs = Outputs()
@@ -553,7 +556,9 @@ def _validate(cls, data, path):
 
 
 def load_vehicle(path) -> VehicleConfig:
-    return _validate(VehicleConfig, read_yaml(path), path)
+    """A vehicle from a YAML path or a packaged vehicle name (:func:`ngnrmm_map.resources.resolve_vehicle`)."""
+    p = resolve_vehicle(path)
+    return _validate(VehicleConfig, read_yaml(p), p)
 
 
 def load_model_options(path) -> ModelOptions:
@@ -574,9 +579,10 @@ class ResolvedRun:
         if config.base_dir:
             base = (base / config.base_dir)
         self.base_dir = base.resolve()
-        self.vehicle_path = self.resolve(config.vehicle)
+        # a packaged name or a path against base_dir (ngnrmm_map.resources)
+        self.vehicle_path = resolve_vehicle(config.vehicle, base_dir=self.base_dir)
         self.vehicle = load_vehicle(self.vehicle_path)
-        self.database_path = self.resolve(config.database)
+        self.database_path = resolve_database(config.database, base_dir=self.base_dir)
         mc = model_override or config.model_config_path
         self.model_config_path = None
         self.model = config.model

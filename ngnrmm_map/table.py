@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import codes
+from . import codes, resources
 from .atomic import check_output, write_csv_atomic
 from .config import ModelOptions, load_model_options, load_vehicle
 from .errors import ConfigError, InputError, UnknownSoilClassError
@@ -40,16 +40,16 @@ PREDICTED_COLUMNS = ("sinkage_m", "motion_resistance_coef", "traction_coef", "dp
                      "limiting_factor")
 #: Also computed for validate: per-wheel torque (gross thrust x radius) and max slope (min of both).
 EXTRA_COLUMNS = ("torque_Nm", "max_slope_pct", "normal_load_N")
-_REPO_CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def default_config_path(name: str) -> Path:
-    """``configs/<name>`` in the working folder if it is there, else the project's own copy."""
-    local = Path("configs") / name
-    return local if local.exists() else _REPO_CONFIGS / name
+    """The packaged data file or folder ``name`` (``st_database.csv``, ``vehicles``), found through
+    :mod:`importlib.resources` from any working folder (:mod:`ngnrmm_map.resources`)."""
+    return resources.data_path(name)
 
 
-DEFAULT_VEHICLES = Path("configs/vehicles")
+#: the folder that vehicle names of a table resolve in unless one is given (the packaged vehicles)
+DEFAULT_VEHICLES = resources.packaged_vehicles_dir()
 
 
 # --------------------------------------------------------------------------- reading and checking tables
@@ -387,15 +387,17 @@ def _class_codes(series, source, index=None):
 
 
 def _vehicle(name, vehicles_dir, source, rows):
-    """The vehicle config named ``name`` (a YAML in ``vehicles_dir`` or a path) for ``rows``."""
-    d = Path(vehicles_dir)
-    p = d / f"{name}.yaml"
-    if not p.is_file():
-        p = Path(name)
-    if not p.is_file():
-        known = sorted(q.stem for q in d.glob("*.yaml")) if d.is_dir() else []
-        raise InputError(f"unknown vehicle '{name}' at {_at(rows)} (known in {d}: {', '.join(known) or 'none'})",
-                         path=source, layer="vehicle")
+    """The vehicle config named ``name`` for ``rows``: a name in ``vehicles_dir`` (default: the
+    packaged vehicles) or a path (:func:`ngnrmm_map.resources.resolve_vehicle`)."""
+    d = Path(vehicles_dir) if vehicles_dir is not None else DEFAULT_VEHICLES
+    try:
+        p = resources.resolve_vehicle(name, vehicles_dir=d)
+    except ConfigError:
+        p = None
+    if p is None or not p.is_file():
+        known = resources.vehicle_names(d)
+        raise InputError(f"unknown vehicle '{name}' at {_at(rows)} (known in {d}: {', '.join(known) or 'none'}; "
+                         "or give the path of a vehicle YAML)", path=source, layer="vehicle")
     try:
         return load_vehicle(p)
     except (ConfigError, OSError, UnicodeDecodeError) as exc:

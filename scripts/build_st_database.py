@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Build the Simple Terramechanics soil database ``configs/st_database.csv`` from literature tables.
+"""Build the Simple Terramechanics soil database ``ngnrmm_map/data/st_database.csv`` from literature tables.
 
 Inputs (transcribed published tables; see their README files):
   --literature  folder with wong_terrain_values.csv, cdt_bevameter_2018.csv,
@@ -42,7 +42,7 @@ log = logging.getLogger("build_st_database")
 
 DEFAULT_LITERATURE = REPO / ".." / "shared" / "data" / "literature"
 DEFAULT_GSSURGO = REPO / ".." / "shared" / "data" / "gssurgo" / "gssurgo_uscs_summary.csv"
-DEFAULT_OUT = REPO / "configs" / "st_database.csv"
+DEFAULT_OUT = REPO / "ngnrmm_map" / "data" / "st_database.csv"   # the packaged database
 
 PSI_TO_KPA = 6.894757
 MM_TO_M = 1e-3

@@ -15,7 +15,7 @@ from .common import fail as _fail
               help="shear-ring table: run, normal_pressure_kPa, shear_displacement_m, shear_stress_kPa")
 @click.option("--json", "json_out", required=True, type=click.Path(dir_okay=False), help="results JSON")
 @click.option("--db-rows", "db_rows", type=click.Path(dir_okay=False),
-              help="write a soil-database row (configs/st_database.csv schema) to this CSV")
+              help="write a soil-database row (the database's schema) to this CSV")
 @click.option("--pmax", "pmax_kPa", type=click.FloatRange(min=0, min_open=True),
               help="fit only pressures up to this [kPa] (the application's pressure range)")
 @click.option("--fluff", type=click.Choice(["auto", "fit", "none"]), default="auto", show_default=True,
@@ -34,7 +34,8 @@ from .common import fail as _fail
 @click.option("--source", help="source text of the row (default: the command and file names)")
 @click.option("--test-set", help="test-set text of the row (default: the plate file's name)")
 @click.option("--database", type=click.Path(dir_okay=False),
-              help="soil database for class constants and borrowed fields (default: configs/st_database.csv)")
+              help="soil database for class constants and borrowed fields: 'default' (the packaged one, the "
+                   "default) or a CSV path")
 @click.option("--overwrite", is_flag=True, help="replace existing output files")
 def fit_bevameter(plates, shear, json_out, db_rows, pmax_kPa, fluff, failure, group, n_boot, seed, shear_ring, uscs,
                   moisture_pct, dry_density, source, test_set, database, overwrite):
@@ -48,7 +49,9 @@ def fit_bevameter(plates, shear, json_out, db_rows, pmax_kPa, fluff, failure, gr
     try:
         from ..atomic import check_outputs
         from ..identify import default_database_path, fit_bevameter_files, write_results
+        from ..resources import resolve_database
 
+        database = resolve_database(database) if database else None
         check_outputs([json_out, db_rows], overwrite, inputs=[plates, shear, database or default_database_path()])
         res, frame, warnings = fit_bevameter_files(
             plates, shear, fluff=fluff, pmax_kPa=pmax_kPa, failure=failure, group=group, n_boot=n_boot,

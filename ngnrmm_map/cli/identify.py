@@ -11,10 +11,11 @@ from .common import fail as _fail
 
 @click.command("identify")
 @click.argument("runs", type=click.Path(dir_okay=False))
-@click.option("--vehicle", help="vehicle config name (configs/vehicles) or YAML path")
+@click.option("--vehicle", help="packaged vehicle name (light_utility_4x4, hmmwv_m1097, wheeled_8x8) or the path "
+                                 "of a vehicle YAML")
 @click.option("--json", "json_out", required=True, type=click.Path(dir_okay=False), help="results JSON")
 @click.option("--db-rows", "db_rows", type=click.Path(dir_okay=False),
-              help="write soil-database rows (configs/st_database.csv schema), one per group, to this CSV")
+              help="write soil-database rows (the database's schema), one per group, to this CSV")
 @click.option("--weight-n", "weight_N", type=click.FloatRange(min=0, min_open=True),
               help="override the vehicle weight W [N]")
 @click.option("--n-axles", type=click.IntRange(min=1), help="override the number of axles N")
@@ -38,7 +39,8 @@ from .common import fail as _fail
 @click.option("--source", help="source text of the rows (default: the command and file name)")
 @click.option("--test-set", help="test-set text of the rows (default: the group or file name)")
 @click.option("--database", type=click.Path(dir_okay=False),
-              help="soil database for class constants and borrowed fields (default: configs/st_database.csv)")
+              help="soil database for class constants and borrowed fields: 'default' (the packaged one, the "
+                   "default) or a CSV path")
 @click.option("--overwrite", is_flag=True, help="replace existing output files")
 def identify(runs, vehicle, json_out, db_rows, weight_N, n_axles, wheel_radius, wheel_width, tire_deflection,
              mu_vehicle, contact_length_at, n_samples, seed, group, assumption, uscs, moisture_pct, dry_density,
@@ -52,7 +54,10 @@ def identify(runs, vehicle, json_out, db_rows, weight_N, n_axles, wheel_radius, 
     try:
         from ..atomic import check_outputs
         from ..identify import default_database_path, identify_file, write_results
+        from ..resources import resolve_database, resolve_vehicle
 
+        vehicle = str(resolve_vehicle(vehicle)) if vehicle else None
+        database = resolve_database(database) if database else None
         check_outputs([json_out, db_rows], overwrite, inputs=[runs, vehicle, database or default_database_path()])
         overrides = {"weight_N": weight_N, "n_axles": n_axles, "radius_m": wheel_radius, "width_m": wheel_width,
                      "deflection_m": tire_deflection}

@@ -11,8 +11,10 @@ from .common import fail as _fail
 @click.command()
 @click.argument("conditions", type=click.Path(dir_okay=False))
 @click.option("--out", "out_csv", required=True, type=click.Path(dir_okay=False), help="predictions CSV")
-@click.option("--database", type=click.Path(dir_okay=False), help="soil database CSV (default: configs/st_database.csv)")
-@click.option("--vehicles-dir", type=click.Path(file_okay=False), help="folder of vehicle YAMLs (default: configs/vehicles)")
+@click.option("--database", type=click.Path(dir_okay=False),
+              help="soil database: 'default' (the packaged one, the default) or the path of a database CSV")
+@click.option("--vehicles-dir", type=click.Path(file_okay=False),
+              help="folder of vehicle YAMLs that the vehicle column's names refer to (default: the packaged vehicles)")
 @click.option("--model-config", type=click.Path(dir_okay=False), help="model options YAML")
 @click.option("--model", "model_name", type=click.Choice(["simple_terramechanics", "cone_index"]),
               help="soil model (default: the model config's, else simple_terramechanics)")
@@ -20,8 +22,10 @@ from .common import fail as _fail
 def predict(conditions, out_csv, database, vehicles_dir, model_config, model_name, overwrite):
     """Evaluate the model on the rows of CONDITIONS.csv and write PRED.csv."""
     try:
+        from ..resources import resolve_database
         from ..table import predict_file
 
+        database = resolve_database(database) if database else None
         n = predict_file(conditions, out_csv, database=database, vehicles_dir=vehicles_dir,
                          model_config=model_config, overwrite=overwrite, model_name=model_name)
     except NgnrmmError as exc:

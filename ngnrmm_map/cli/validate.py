@@ -13,21 +13,26 @@ from .common import fail
 @click.option("--json", "json_out", required=True, type=click.Path(dir_okay=False), help="result JSON")
 @click.option("--report", "report_dir", required=True, type=click.Path(file_okay=False), help="report folder")
 @click.option("--folds", default=5, show_default=True, type=click.IntRange(2, 50), help="cross-validation folds")
-@click.option("--seed", default=0, show_default=True, type=int)
-@click.option("--permutations", default=199, show_default=True, type=click.IntRange(19, 10000))
+@click.option("--seed", default=0, show_default=True, type=int, help="seed of the folds, permutations and bootstrap")
+@click.option("--permutations", default=199, show_default=True, type=click.IntRange(19, 10000),
+              help="resamples of each significance test (permutations)")
 @click.option("--bootstrap", default=50, show_default=True, type=click.IntRange(0, 2000), help="bootstrap refits for CIs")
-@click.option("--database", type=click.Path(dir_okay=False), help="soil database CSV")
-@click.option("--vehicles-dir", type=click.Path(file_okay=False))
+@click.option("--database", type=click.Path(dir_okay=False),
+              help="soil database: 'default' (the packaged one, the default) or the path of a database CSV")
+@click.option("--vehicles-dir", type=click.Path(file_okay=False),
+              help="folder of vehicle YAMLs that the vehicle column's names refer to (default: the packaged vehicles)")
 @click.option("--model-config", type=click.Path(dir_okay=False), help="start from this model config")
 @click.option("--steps", default=1, show_default=True, type=click.IntRange(1, 5),
               help="repeat on what remains after each extension")
-@click.option("--overwrite", is_flag=True)
+@click.option("--overwrite", is_flag=True, help="replace an existing result JSON and report folder")
 def validate(measured, json_out, report_dir, folds, seed, permutations, bootstrap, database, vehicles_dir,
              model_config, steps, overwrite):
     """Show what the model gets wrong on MEASURED.csv, name the cause, extend the model, measure the gain."""
     try:
+        from ..resources import resolve_database
         from ..validate import validate_file
 
+        database = resolve_database(database) if database else None
         r = validate_file(measured, json_out, report_dir, n_folds=folds, seed=seed, database=database,
                           vehicles_dir=vehicles_dir, model_config=model_config, n_perm=permutations,
                           n_boot=bootstrap, overwrite=overwrite, steps=steps)
