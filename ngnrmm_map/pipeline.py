@@ -24,7 +24,7 @@ import rasterio
 from . import __version__, codes
 from . import manifest as run_manifest
 from .config import ResolvedRun
-from .errors import InputError
+from .errors import InputError, NgnrmmError
 from .grid import Grid, target_grid
 from .io.folder import ResultFolder, checkpoint
 from .io.styles import GO_CLASSES, LIMITING_CLASSES
@@ -484,7 +484,7 @@ def _compute_distributed(stack, idx, targets, scheduler, progress, ci):
         where = {f.key: k for f, k in zip(futures, keys)}
         acc = Stats(idx, ci)
         done = 0
-        for fut, block in as_completed(futures, with_results=True):
+        for fut, block in _results_while_workers(client, as_completed(futures, with_results=True), len(keys)):
             i, j = where[fut.key]
             window = (slice(int(r_off[i]), int(r_off[i + 1])), slice(int(c_off[j]), int(c_off[j + 1])))
             for field, target in targets:
@@ -501,6 +501,38 @@ def _compute_distributed(stack, idx, targets, scheduler, progress, ci):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+#: A cluster with no worker for this long while chunks are pending fails the run [s].
+WORKER_LOSS_S = 60.0
+
+
+def _results_while_workers(client, completed, total):
+    """Yield (future, result) as chunks complete; raise InputError if the cluster has had no
+    worker for :data:`WORKER_LOSS_S` seconds or a chunk's task failed on the cluster, instead of
+    waiting for ever."""
+    idle_since, done = None, 0
+    while done < total:
+        try:
+            batch = completed.next_batch(block=False)
+        except NgnrmmError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - distributed raises KilledWorker, CancelledError, ...
+            raise InputError(f"a chunk failed on the cluster after {done} of {total} chunks "
+                             f"({type(exc).__name__}: {exc})", layer="scheduler") from None
+        if batch:
+            idle_since = None
+            done += len(batch)
+            yield from batch
+            continue
+        if client.scheduler_info().get("workers"):
+            idle_since = None
+        elif idle_since is None:
+            idle_since = time.monotonic()
+        elif time.monotonic() - idle_since > WORKER_LOSS_S:
+            raise InputError(f"the cluster has had no worker for {WORKER_LOSS_S:.0f} s with {total - done} of "
+                             f"{total} chunks to go; start workers or use another scheduler", layer="scheduler")
+        time.sleep(0.05)
 
 
 def _progress_bar():

@@ -32,3 +32,22 @@ def test_local_cluster_equals_threaded(tmp_path):
     assert sa["go_cells"] == sb["go_cells"] and sa["limiting_factor_cells"] == sb["limiting_factor_cells"]
     assert sa["speed_made_good_kph"]["mean_go"] == pytest.approx(sb["speed_made_good_kph"]["mean_go"], rel=1e-6)
     assert b["run"]["scheduler"] == "local:2"
+
+
+def test_a_cluster_without_workers_fails_instead_of_waiting(tmp_path, monkeypatch):
+    """A scheduler whose workers are gone: the run stops with exit-2 error, the folder untouched."""
+    from distributed import LocalCluster
+
+    from ngnrmm_map import pipeline
+    from ngnrmm_map.errors import InputError
+
+    cfg = make_theatre(tmp_path / "t")
+    monkeypatch.setattr(pipeline, "WORKER_LOSS_S", 1.0)
+    cluster = LocalCluster(n_workers=0, dashboard_address=None, processes=True, host="127.0.0.1")
+    try:
+        with pytest.raises(InputError, match="no worker for 1 s"):
+            run_pipeline(load_run(cfg), out_dir=tmp_path / "o", chunks=16, progress=False,
+                         scheduler=cluster.scheduler_address)
+    finally:
+        cluster.close()
+    assert not (tmp_path / "o").exists()
