@@ -106,7 +106,7 @@ def write(ds, out_dir, overwrite: bool = False) -> dict:
             with writing(dst):
                 to_cog(stage, dst, spec, grid)
                 stage.unlink()
-                style = write_style(folder.stage, spec)
+                style = write_style(folder.stage, spec, run_id=folder.run_id)
             verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=folder.run_id)
             names += [spec.name] + ([style] if style else [])
         manifest = {"kind": "map", "dataset_attrs": dict(ds.attrs)}

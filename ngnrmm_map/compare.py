@@ -228,7 +228,7 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
                 to_cog(tmp / stage, tmp / spec.name, spec, grid)
                 (tmp / stage).unlink()
             verify_geotiff(tmp / spec.name, width=width, height=height, dtype=spec.dtype, run_id=folder.run_id)
-            write_style(tmp, spec)
+            write_style(tmp, spec, run_id=folder.run_id)
 
         table = summary_table(counts, sums)
         with writing(tmp / "summary.csv"):

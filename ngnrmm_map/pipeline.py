@@ -459,7 +459,7 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
             stage.unlink()
         verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=folder.run_id)
         with writing(tmp_dir / (spec.style_name or spec.name)):
-            write_style(tmp_dir, spec, speed_max=run.vehicle.max_speed_kph)
+            write_style(tmp_dir, spec, speed_max=run.vehicle.max_speed_kph, run_id=folder.run_id)
         checkpoint("cog:" + spec.name)
     timings["cog_s"] = time.perf_counter() - t2
     return stats

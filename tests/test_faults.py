@@ -50,6 +50,10 @@ def one_run(folder: Path) -> str:
             with Image.open(p) as im:
                 assert im.info.get("run_id") == rid
                 im.load()
+        elif name.endswith(".qml"):
+            assert f"<!-- run_id: {rid} -->" in p.read_text()
+        elif name == "stac-item.json":
+            assert json.loads(p.read_text())["id"] == rid
     ours = set(m["outputs"])
     stale = [n for n in os.listdir(folder) if n.endswith(".tif") and n not in ours]
     assert not stale, f"outputs of another run left: {stale}"

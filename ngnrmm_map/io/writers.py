@@ -54,12 +54,15 @@ def describe_band(ds, spec: OutputSpec) -> None:
         ds.write_colormap(1, colour_table(spec.classes))
 
 
-def write_style(folder: Path, spec: OutputSpec, speed_max: float = 100.0) -> str | None:
-    """Write the QGIS style of ``spec`` into ``folder``; returns its file name (None: no style)."""
+def write_style(folder: Path, spec: OutputSpec, speed_max: float = 100.0, run_id: str | None = None) -> str | None:
+    """Write the QGIS style of ``spec`` into ``folder`` (with the run's id in a comment); returns its
+    file name (None: no style)."""
     name = spec.style_name
     if name is None:
         return None
     xml = qml_paletted(spec.classes) if spec.classes else qml_speed(speed_max, spec.units)
+    if run_id:
+        xml = xml.replace("\n", f"\n<!-- run_id: {run_id} -->\n", 1)
     (folder / name).write_text(xml)
     return name
 
