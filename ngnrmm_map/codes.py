@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 #: The fifteen USCS soil classes, in code order (code = index + 1 in the default table).
 USCS_CLASSES: tuple[str, ...] = (
     "GW", "GP", "GM", "GC", "SW", "SP", "SM", "SC",
@@ -30,15 +32,63 @@ _ALIASES = {
 }
 
 
+#: The classes from the weakest to the strongest for mobility, as a dual or borderline symbol
+#: (``CL-ML``, ``SP-SM``, ``SC-SM``, ``CL/CH``) is read: the symbol maps to whichever of its
+#: classes comes first. Four rules make the order, each deciding only what the ones before it
+#: leave open (docs/st_database.md, "Dual and borderline symbols"):
+#:
+#: 1. peat, then organic, then mineral soils;
+#: 2. fine-grained before coarse-grained (SM/ML -> ML): the fines matrix governs the wet strength;
+#: 3. fine-grained: low before high plasticity (L before H), then silt before clay (M before C):
+#:    CL-ML -> ML, CL/CH -> CL. At the same water content the less plastic soil is nearer its
+#:    liquid limit (a higher liquidity index), so it is the weaker; silts also lose the most
+#:    strength on remoulding;
+#: 4. coarse-grained: by the second letter, fines before clean and silt before clay before poorly
+#:    before well graded (M, C, P, W), then sand before gravel: SP-SM -> SM, GW-GC -> GC,
+#:    SC-SM -> SM, GW/SW -> SW. Fines make a soil's strength fall with moisture, and the wet
+#:    state is the one that limits mobility; smaller, more uniform grains interlock less.
+MOBILITY_ORDER: tuple[str, ...] = (
+    "PT", "OL", "OH", "ML", "CL", "MH", "CH",
+    "SM", "GM", "SC", "GC", "SP", "GP", "SW", "GW",
+)
+_RANK = {c: i for i, c in enumerate(MOBILITY_ORDER)}
+_DUAL_SPLIT = re.compile(r"\s*[-/]\s*")
+
+
+def weaker_class(classes) -> str:
+    """The class of ``classes`` (USCS names) that a dual symbol maps to: the first in
+    :data:`MOBILITY_ORDER`.
+
+    >>> weaker_class(["CL", "ML"]), weaker_class(["SP", "SM"]), weaker_class(["SC", "SM"])
+    ('ML', 'SM', 'SM')
+    """
+    return min(classes, key=_RANK.__getitem__)
+
+
 def canonical_class(name: str) -> str | None:
     """Return the canonical class name for a USCS or surface label, or None if unknown.
 
+    Case and surrounding spaces do not matter (``sm``, `` SM ``). A dual symbol (``CL-ML``,
+    ``SP-SM``, ``GW-GC``, as SSURGO's ``unifiedcl`` gives them) or a borderline symbol (``CL/ML``,
+    ``SM/ML``) maps to the weaker of its classes for mobility, the first in
+    :data:`MOBILITY_ORDER`: peat, then organic, then fine-grained soils; among fine-grained soils
+    low before high plasticity, then silt before clay (nearer the liquid limit at the same water
+    content); among coarse-grained soils fines before clean (strength that falls with moisture),
+    silt before clay, poorly before well graded, then sand before gravel. ``CL-ML`` and ``CL/ML``
+    are alike.
+
     >>> canonical_class(" cl "), canonical_class("Water"), canonical_class("paved")
     ('CL', 'water', 'rock_paved')
+    >>> canonical_class("CL-ML"), canonical_class("ml/cl"), canonical_class("SP-SM"), canonical_class("SC - SM")
+    ('ML', 'ML', 'SM', 'SM')
     """
     s = str(name).strip()
-    if s.upper() in USCS_CLASSES:
-        return s.upper()
+    u = s.upper()
+    if u in USCS_CLASSES:
+        return u
+    parts = _DUAL_SPLIT.split(u)
+    if len(parts) > 1 and all(p in _RANK for p in parts):
+        return weaker_class(parts)
     low = s.lower().replace("-", "_")
     if low in NON_SOIL_CLASSES:
         return low
@@ -46,6 +96,7 @@ def canonical_class(name: str) -> str | None:
 
 
 def known_class_names() -> list[str]:
+    """The class names a code table or a ``uscs`` column may use (and dual symbols of them)."""
     return list(USCS_CLASSES) + list(NON_SOIL_CLASSES)
 
 
