@@ -580,9 +580,12 @@ class ResolvedRun:
             base = (base / config.base_dir)
         self.base_dir = base.resolve()
         # a packaged name or a path against base_dir (ngnrmm_map.resources)
-        self.vehicle_path = resolve_vehicle(config.vehicle, base_dir=self.base_dir)
+        try:
+            self.vehicle_path = resolve_vehicle(config.vehicle, base_dir=self.base_dir)
+            self.database_path = resolve_database(config.database, base_dir=self.base_dir)
+        except ConfigError as exc:
+            raise ConfigError(f"{self.path}: {exc}") from None
         self.vehicle = load_vehicle(self.vehicle_path)
-        self.database_path = resolve_database(config.database, base_dir=self.base_dir)
         mc = model_override or config.model_config_path
         self.model_config_path = None
         self.model = config.model

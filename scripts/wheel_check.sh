@@ -49,7 +49,7 @@ step "predict a two-row table from an empty folder"
 cat > conditions.csv <<'EOF'
 uscs,moisture_pct,dry_density_g_cm3,slope_pct,vehicle
 SP,6,1.6,5,light_utility_4x4
-CL,22,1.45,10,hmmwv_m1097
+CL-ML,22,1.45,10,hmmwv_m1097
 EOF
 "$BIN/ngnrmm-map" predict conditions.csv --out predictions.csv
 "$BIN/python" - <<'EOF'

@@ -78,7 +78,7 @@ def test_run_config_takes_names_or_paths(tmp_path, monkeypatch):
     (tmp_path / "v.yaml").write_text((PACKAGE_DATA / "vehicles" / "hmmwv_m1097.yaml").read_text())
     run = load_run(_run_config(sub, vehicle="v.yaml", database="db.csv", base_dir=".."))
     assert run.vehicle_path == tmp_path / "v.yaml" and run.database_path == tmp_path / "db.csv"
-    with pytest.raises(ConfigError, match="unknown vehicle 'tank'.*light_utility_4x4"):
+    with pytest.raises(ConfigError, match=r"run\.yaml: unknown vehicle 'tank'.*light_utility_4x4"):
         load_run(_run_config(tmp_path, vehicle="tank"))
     with pytest.raises(ConfigError, match="unknown database 'mine'"):
         load_run(_run_config(tmp_path, vehicle="hmmwv_m1097", database="mine"))
@@ -109,3 +109,14 @@ def test_repository_configs_link_to_the_packaged_files():
     assert (REPO / "configs" / "st_database.csv").resolve() == (REPO / "ngnrmm_map/data/st_database.csv").resolve()
     assert (REPO / "configs" / "vehicles").resolve() == (REPO / "ngnrmm_map/data/vehicles").resolve()
     assert PACKAGE_DATA.resolve() == (REPO / "ngnrmm_map/data").resolve()
+
+
+def test_the_database_builder_writes_the_packaged_file():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("build_st_database", REPO / "scripts" / "build_st_database.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert Path(mod.DEFAULT_OUT).resolve() == resources.packaged_database().resolve()
+    make = (REPO / "Makefile").read_text()
+    assert "--out ngnrmm_map/data/st_database.csv" in make.split("\ndatabase:", 1)[1].split("\n\n", 1)[0]
