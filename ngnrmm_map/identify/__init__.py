@@ -56,18 +56,17 @@ def write_results(json_out, result, db_rows=None, frame=None):
 
 
 def resolve_vehicle(name_or_path) -> Path:
-    """A vehicle YAML: a path, or a name in ``configs/vehicles`` (working folder, then repository)."""
-    p = Path(name_or_path)
-    if p.is_file():
-        return p
-    for d in (Path("configs/vehicles"), _REPO / "configs" / "vehicles"):
-        q = d / f"{name_or_path}.yaml"
-        if q.is_file():
-            return q
-    d = _REPO / "configs" / "vehicles"
-    known = sorted(q.stem for q in d.glob("*.yaml")) if d.is_dir() else []
-    raise InputError(f"unknown vehicle '{name_or_path}' (known: {', '.join(known) or 'none'})",
-                     path=name_or_path, layer="vehicle")
+    """A vehicle YAML: a packaged vehicle's name or a path (``resources.resolve_vehicle``)."""
+    from ..errors import ConfigError
+    from ..resources import resolve_vehicle as _resolve
+
+    try:
+        p = _resolve(name_or_path)
+    except ConfigError as exc:
+        raise InputError(str(exc), path=name_or_path, layer="vehicle") from None
+    if not p.is_file():
+        raise InputError("vehicle file not found", path=p, layer="vehicle")
+    return p
 
 
 def _read_csv(path, what) -> pd.DataFrame:
