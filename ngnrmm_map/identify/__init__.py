@@ -39,7 +39,6 @@ from .vehicle_sensor import (ASSUMPTIONS, RunningGear, identify, mu_soil_coast_d
 __all__ = ["FitError", "fit_bevameter_files", "identify_file", "identify_frame", "database_rows_frame",
            "soil_state", "write_json_atomic", "write_csv_atomic", "write_results", "default_database_path", "resolve_vehicle"]
 
-_REPO = Path(__file__).resolve().parents[2]
 
 
 # =========================================================================== paths and writers
