@@ -5,7 +5,7 @@ BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help venv run test sample database clean validate-cmu bench compare wheel-check
+.PHONY: help venv run test sample database clean validate-cmu bench compare wheel-check lint
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-10s %s\n", $$1, $$2}'
@@ -14,6 +14,8 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
+	@echo "compiling the model kernels (once after an install) ..."
+	$(BIN)/python -c "from ngnrmm_map.pipeline import precompile; print(f'kernels ready in {precompile():.1f} s')"
 	touch $(STAMP)
 
 venv: $(STAMP)  ## create the virtual environment (.venv) and install the package
@@ -50,6 +52,9 @@ compare: $(STAMP)  ## map the sample theatre with both soil models and compare t
 	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/sample --overwrite --quiet
 	$(BIN)/ngnrmm-map run configs/sample.yaml --model cone_index --out out/sample_ci --overwrite --quiet
 	$(BIN)/ngnrmm-map compare out/sample out/sample_ci --out out/sample_compare --overwrite
+
+lint: $(STAMP)  ## lint the package, scripts and tests (ruff, rules in pyproject.toml)
+	$(BIN)/ruff check ngnrmm_map scripts tests
 
 bench: $(STAMP)  ## benchmark: pipeline vs I/O floor, kernel rate, peak RSS (SIZE=8192 by default)
 	$(BIN)/python scripts/bench.py --size $(or $(SIZE),8192) --keep

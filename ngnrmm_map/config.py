@@ -6,7 +6,6 @@ to the folder of the configuration file (default: that folder).
 
 from __future__ import annotations
 
-import math
 import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union

@@ -404,6 +404,17 @@ def warm_up(block_fn, progress=False, **kw) -> float:
     return time.perf_counter() - t0
 
 
+def precompile() -> float:
+    """Compile (or load from numba's cache) the map kernels once, e.g. at install [s]."""
+    from .config import ModelOptions, load_vehicle
+    from .resources import resolve_database, resolve_vehicle
+
+    db = SoilDatabase.from_csv(resolve_database("default"))
+    gear = Gear.from_vehicle(load_vehicle(resolve_vehicle("light_utility_4x4")))
+    return warm_up(_model_block, db=db, gear=gear, options=ModelOptions(),
+                   paths={k: k for k in _CHECKED_LAYERS})
+
+
 def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progress, timings):
     """Compute every chunk, write the outputs as COGs into the stage folder and read them back."""
     tmp_dir = folder.stage

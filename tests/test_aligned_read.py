@@ -78,3 +78,5 @@ def test_warm_up_runs_the_model_on_one_valid_cell():
     out = _model_block(*seen[0], **kw)
     assert out.shape == (len(BLOCK_FIELDS), 1, 1)
     assert out[BLOCK_FIELDS.index("go"), 0, 0] in (0.0, 1.0)          # a valid soil cell, not nodata
+    from ngnrmm_map.pipeline import precompile
+    assert precompile() >= 0.0          # the install step's compile (packaged vehicle and database)
