@@ -286,6 +286,32 @@ def output_names(specs, quicklook: bool) -> list:
 GDAL_CACHE_MB = 256
 
 
+def moisture_as_fraction(value, path) -> str | None:
+    """A warning when the whole moisture layer lies in 0..1 %: moisture given as a fraction
+    (0.18 for 18 %) would be read as 0.18 %, far drier than any soil the database holds.
+
+    A raster is read decimated (at most 512 cells a side), so the check costs a fraction of a
+    chunk.
+    """
+    if isinstance(value, (int, float)):
+        hi = float(value)
+    else:
+        try:
+            with rasterio.open(path) as src:
+                f = max(1, int(np.ceil(max(src.width, src.height) / 512)))
+                a = src.read(1, out_shape=(max(1, src.height // f), max(1, src.width // f)), masked=True)
+        except rasterio.errors.RasterioError:
+            return None
+        a = np.ma.masked_invalid(a)
+        if not a.count():
+            return None
+        hi = float(a.max())
+    if 0.0 < hi <= 1.0:
+        return (f"moisture ({path}) is at most {hi:.3g} % everywhere: is it a fraction? The layer is "
+                "gravimetric moisture in percent (18 for 18 %); multiply a fraction by 100")
+    return None
+
+
 @dataclass
 class MapGraph:
     """A theatre's lazy map: the target grid, the inputs' paths and the dask stack of
@@ -346,6 +372,9 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
 
     m = build_map(run, chunks, io_only=io_only)
     grid, paths, skipped_ext = m.grid, m.paths, m.skipped_extensions
+    warnings_ = [w for w in (moisture_as_fraction(run.config.inputs.moisture, paths["moisture"]),) if w]
+    for w in warnings_:
+        log.warning(w)
     inputs = [Path(p) for p in paths.values() if not p.startswith("(constant")]
     inputs += [run.path, run.vehicle_path, run.database_path, run.model_config_path]
 
@@ -358,6 +387,8 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
         summary = run_manifest.summary(stats)
         if skipped_ext:
             summary["skipped_extensions"] = skipped_ext
+        if warnings_:
+            summary["warnings"] = warnings_
         if run.model.name == CI:
             summary.update(run_manifest.ci_summary(run, stats))
         tmp_dir = folder.stage

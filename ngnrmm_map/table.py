@@ -18,6 +18,7 @@ Bekker modulus kc/b + kphi not > 0 at the row's wheel width, a repeated column n
 
 from __future__ import annotations
 
+import logging
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +33,8 @@ from .errors import ConfigError, InputError, UnknownSoilClassError
 from .model import Gear, evaluate_cells, soil_from_database, soil_from_parameters
 from .ranges import BY_COLUMN, Range, bekker_modulus_bad
 from .soil.database import SoilDatabase
+
+log = logging.getLogger(__name__)
 
 SOIL_PARAM_COLUMNS = ("soil_n", "soil_kc_kN_m_n1", "soil_kphi_kN_m_n2", "soil_c_kPa", "soil_phi_deg", "soil_K_m")
 WHEEL_COLUMNS = ("wheel_radius_m", "wheel_width_m", "load_N")
@@ -429,6 +432,10 @@ def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_co
         db = SoilDatabase.from_csv(dbp)
     res = predict_frame(df, db=db, vehicles_dir=Path(vehicles_dir) if vehicles_dir else default_config_path("vehicles"),
                         options=options, source=str(src))
+    w = pd.to_numeric(df["moisture_pct"], errors="coerce") if "moisture_pct" in df.columns else None
+    if w is not None and w.notna().any() and 0.0 < float(w.max()) <= 1.0:
+        log.warning("column 'moisture_pct' of %s is at most %.3g %% in every row: is it a fraction? It is "
+                    "gravimetric moisture in percent (18 for 18 %%)", src, float(w.max()))
     write_csv_atomic(out, res, overwrite=True, float_format=None)
     return len(res)
 

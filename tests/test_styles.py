@@ -95,3 +95,19 @@ def test_stac_item_names_every_output(run_dir):
     x0, y0, x1, y1 = item.bbox
     assert x0 < lon < x1 and y0 < lat < y1
     assert "stac-item.json" in m["outputs"]
+
+
+def test_moisture_given_as_a_fraction_is_warned(tmp_path):
+    from conftest import make_theatre as mk
+
+    cfg = mk(tmp_path / "t", overrides={"inputs": {"dem": "dem.tif", "uscs": "uscs.tif", "moisture": 0.18,
+                                                   "density": "dry_density_g_cm3.tif",
+                                                   "temperature": "temperature_c.tif",
+                                                   "layer_depth": "layer_depth_m.tif"}})
+    r = CliRunner().invoke(cli, ["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "o" / "manifest.json").read_text())
+    assert "is it a fraction" in m["summary"]["warnings"][0]
+    from ngnrmm_map.pipeline import moisture_as_fraction
+    assert moisture_as_fraction(18.0, "(constant 18)") is None
+    assert moisture_as_fraction(str(tmp_path / "t" / "moisture_pct.tif"), tmp_path / "t" / "moisture_pct.tif") is None
