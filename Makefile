@@ -35,9 +35,11 @@ database: $(STAMP)  ## rebuild the packaged ngnrmm_map/data/st_database.csv from
 clean:  ## remove the environment and outputs
 	rm -rf $(VENV) out .pytest_cache
 
-validate-cmu: $(STAMP)  ## validate the model on the CMU sandbox smooth-wheel trials (needs ../shared/data)
-	$(BIN)/python scripts/cmu_measurements.py --max-slip-angle 0 --out out/cmu/cmu_beta0.csv
-	$(BIN)/python scripts/cmu_measurements.py --max-slip-angle 45 --out out/cmu/cmu_beta45.csv
+CMU_DATA ?= $(or $(DATA),../shared/data/cmu-sandbox)
+
+validate-cmu: $(STAMP)  ## validate the model on the CMU sandbox smooth-wheel trials (DATA=folder, default ../shared/data/cmu-sandbox)
+	$(BIN)/python scripts/cmu_measurements.py --data $(CMU_DATA) --max-slip-angle 0 --out out/cmu/cmu_beta0.csv
+	$(BIN)/python scripts/cmu_measurements.py --data $(CMU_DATA) --max-slip-angle 45 --out out/cmu/cmu_beta45.csv
 	$(BIN)/ngnrmm-map validate out/cmu/cmu_beta0.csv --json docs/validation-cmu-sandbox/beta0.json \
 	  --report docs/validation-cmu-sandbox/beta0 --steps 3 --bootstrap 200 --permutations 999 --overwrite
 	$(BIN)/ngnrmm-map validate out/cmu/cmu_beta45.csv --json docs/validation-cmu-sandbox/beta0_45.json \

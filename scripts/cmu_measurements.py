@@ -42,6 +42,10 @@ def main(argv=None):
     ap.add_argument("--max-slip-angle", type=float, default=0.0)
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
+    src = Path(a.data) / "wheel_smooth.csv"
+    if not src.is_file():
+        raise SystemExit(f"error: the CMU sandbox data are not at '{a.data}' (no wheel_smooth.csv); "
+                         "give the folder with --data (make validate-cmu DATA=/path/to/cmu-sandbox)")
     df = build(Path(a.data), a.max_slip_angle)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     df.to_csv(a.out, index=False)
