@@ -5,7 +5,7 @@ BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
 .DEFAULT_GOAL := help
-.PHONY: help venv run test sample database clean validate-cmu bench compare wheel-check lint
+.PHONY: help venv run test sample database clean validate-cmu bench compare wheel-check lint qgis-check
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-10s %s\n", $$1, $$2}'
@@ -54,6 +54,12 @@ compare: $(STAMP)  ## map the sample theatre with both soil models and compare t
 	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/sample --overwrite --quiet
 	$(BIN)/ngnrmm-map run configs/sample.yaml --model cone_index --out out/sample_ci --overwrite --quiet
 	$(BIN)/ngnrmm-map compare out/sample out/sample_ci --out out/sample_compare --overwrite
+
+qgis-check: $(STAMP)  ## open the sample run's outputs in a headless QGIS, check their styles, render docs/qgis-render.png
+	@command -v qgis >/dev/null 2>&1 || /usr/bin/python3 -c "import qgis.core" 2>/dev/null || \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends qgis python3-qgis; }
+	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/qgis-check --overwrite --quiet
+	QT_QPA_PLATFORM=offscreen /usr/bin/python3 scripts/qgis_check.py out/qgis-check --png docs/qgis-render.png
 
 lint: $(STAMP)  ## lint the package, scripts and tests (ruff, rules in pyproject.toml)
 	$(BIN)/ruff check ngnrmm_map scripts tests

@@ -1,0 +1,104 @@
+"""Open a run's outputs in a real QGIS (headless) and check how they render.
+
+    QT_QPA_PLATFORM=offscreen /usr/bin/python3 scripts/qgis_check.py RUN_FOLDER [--png docs/qgis-render.png]
+
+Runs under the system Python with Debian's ``python3-qgis`` (``make qgis-check`` installs it).
+For each styled output it loads the GeoTIFF as QGIS does (its ``.qml`` beside it is the default
+style), checks the renderer (paletted classes with the code table's values and labels; the
+speed ramp with NOGO apart), and renders the GO/NOGO, speed and limiting-factor maps side by side
+into one PNG a person can look at. Exits 1 naming the first check that fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+from qgis.core import (QgsApplication, QgsMapRendererParallelJob, QgsMapSettings,  # noqa: E402
+                       QgsRasterLayer)
+from qgis.PyQt.QtCore import QSize  # noqa: E402
+from qgis.PyQt.QtGui import QColor, QImage, QPainter  # noqa: E402
+
+EXPECTED = {
+    "go_nogo.tif": ("paletted", {0: "NOGO", 1: "GO"}),
+    "limiting_factor.tif": ("paletted", None),       # labels from the GeoTIFF's code table
+    "speed_made_good_kph.tif": ("singlebandpseudocolor", None),
+}
+
+
+def fail(msg):
+    print(f"qgis-check: FAILED: {msg}", file=sys.stderr, flush=True)
+    os._exit(1)        # QgsApplication.exitQgis() can crash a headless process on the way out
+
+
+def check_layer(folder: Path, name: str, kind: str, labels):
+    lyr = QgsRasterLayer(str(folder / name), name)
+    if not lyr.isValid():
+        fail(f"{name} does not open in QGIS")
+    ren = lyr.renderer()
+    if ren.type() != kind:
+        fail(f"{name}: renderer {ren.type()}, expected {kind} (its .qml was not applied)")
+    if kind == "paletted":
+        got = {int(c.value): c.label for c in ren.classes()}
+        if labels is None:        # the GeoTIFF's own code table (GDAL comes with QGIS)
+            from osgeo import gdal
+            table = json.loads(gdal.Open(str(folder / name)).GetMetadataItem("code_table"))
+            labels = {int(k): v for k, v in table.items()}
+        if got != labels:
+            fail(f"{name}: classes {got}, expected {labels}")
+        print(f"{name}: paletted, {len(got)} labelled classes: {', '.join(f'{k} {v}' for k, v in got.items())}")
+    else:
+        items = ren.shader().rasterShaderFunction().colorRampItemList()
+        first = items[0]
+        if first.value != 0 or "NOGO" not in first.label or first.color == items[1].color:
+            fail(f"{name}: the ramp does not show NOGO (0 km/h) apart: first item {first.value} {first.label}")
+        print(f"{name}: colour ramp, {len(items)} stops, NOGO (0) in {first.color.name()}, "
+              f"top {items[-1].value:g} ({items[-1].label})")
+    return lyr
+
+
+def render(layers, png: Path, size=(520, 520)):
+    w, h = size
+    image = QImage(QSize(w * len(layers), h), QImage.Format_ARGB32)
+    image.fill(QColor("white"))
+    painter = QPainter(image)
+    for i, lyr in enumerate(layers):
+        ms = QgsMapSettings()
+        ms.setLayers([lyr])
+        ms.setDestinationCrs(lyr.crs())
+        ms.setExtent(lyr.extent())
+        ms.setOutputSize(QSize(w, h))
+        ms.setBackgroundColor(QColor("white"))
+        job = QgsMapRendererParallelJob(ms)
+        job.start()
+        job.waitForFinished()
+        painter.drawImage(i * w, 0, job.renderedImage())
+    painter.end()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    if not image.save(str(png)):
+        fail(f"cannot write {png}")
+    print(f"rendered {len(layers)} layers -> {png}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_folder")
+    ap.add_argument("--png", default="docs/qgis-render.png")
+    a = ap.parse_args(argv)
+    app = QgsApplication([], False)
+    app.initQgis()
+    folder = Path(a.run_folder)
+    layers = [check_layer(folder, n, k, lab) for n, (k, lab) in EXPECTED.items()]
+    render(layers, Path(a.png))
+    print("qgis-check: passed", flush=True)
+    sys.stdout.flush()
+    os._exit(0)        # without exitQgis(): it can crash a headless process on the way out
+
+
+if __name__ == "__main__":
+    main()
