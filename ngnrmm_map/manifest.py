@@ -112,7 +112,6 @@ def manifest(run, grid, paths, chunks, specs, summary, timings, scheduler):
         "grid": {"crs": grid.crs.to_string(), "transform": list(grid.transform)[:6], "width": grid.width,
                  "height": grid.height, "resolution_m": grid.res, "bounds": grid.bounds},
         "inputs": inputs,
-        "outputs": [s.name for s in specs] + (["quicklook.png"] if run.config.outputs.quicklook else []),
         "limiting_factor_codes": codes.LIMITING_FACTORS,
         "summary": summary,
         "timings_s": {k: round(v, 3) for k, v in timings.items()},

@@ -351,24 +351,26 @@ def build_map(run: ResolvedRun, chunks=None, io_only=False) -> MapGraph:
 
 
 def run_pipeline(run: ResolvedRun, out_dir=None, chunks=None, overwrite=False, progress=True,
-                 scheduler="threads", intermediates=None, io_only=False) -> dict:
+                 scheduler="threads", intermediates=None, io_only=False, quicklook=None) -> dict:
     """Map a theatre: read and align inputs, evaluate the model, write outputs atomically.
 
+    ``intermediates`` and ``quicklook`` (None: the configuration's) choose the optional outputs.
     Returns the manifest (also written to ``manifest.json``).
     """
     scheduler = check_scheduler(scheduler)
     with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_MB * 2**20):
-        return _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermediates, io_only)
+        return _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermediates, io_only,
+                             run.config.outputs.quicklook if quicklook is None else quicklook)
 
 
-def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermediates, io_only):
+def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermediates, io_only, quicklook):
     t0 = time.perf_counter()
     timings = {}
     chunks = int(chunks or run.config.chunks)
     intermediates = run.config.outputs.intermediates if intermediates is None else intermediates
     out_dir = Path(out_dir) if out_dir is not None else run.resolve(run.config.outputs.dir)
     specs = output_specs(intermediates, run.model.name)
-    names = output_names(specs, run.config.outputs.quicklook)
+    names = output_names(specs, quicklook)
 
     m = build_map(run, chunks, io_only=io_only)
     grid, paths, skipped_ext = m.grid, m.paths, m.skipped_extensions
@@ -397,7 +399,7 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
             write_stac_item(tmp_dir, [n for n in names if n.endswith((".tif", ".qml"))], folder.run_id,
                             {"ngnrmm:model": run.model.name, "ngnrmm:vehicle": run.vehicle.name,
                              "ngnrmm:run_name": run.config.name, "ngnrmm:go_fraction": summary["go_fraction"]})
-        if run.config.outputs.quicklook:
+        if quicklook:
             t3 = time.perf_counter()
             from .quicklook import write_quicklook
             png = tmp_dir / "quicklook.png"

@@ -18,11 +18,12 @@ from .common import fail as _fail
 @click.option("--model-config", type=click.Path(dir_okay=False), help="model options YAML (e.g. from validate)")
 @click.option("--model", "model_name", type=click.Choice(["simple_terramechanics", "cone_index"]),
               help="soil model (overrides the config's model.name; default simple_terramechanics)")
+@click.option("--quicklook/--no-quicklook", default=None, help="draw quicklook.png (default: outputs.quicklook)")
 @click.option("--quiet", is_flag=True, help="no progress bar")
 @click.option("--scheduler", default="threads", show_default=True,
               help="threads | synchronous | local:N (a LocalCluster of N worker processes, 1-256) | a "
                    "dask.distributed scheduler address (tcp://host:8786, tls://host:8786 or host:8786)")
-def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_name, quiet, scheduler):
+def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_name, quicklook, quiet, scheduler):
     """Map the theatre described by CONFIG (YAML) and write COG GeoTIFFs."""
     try:
         from ..scheduler import check_scheduler
@@ -33,7 +34,7 @@ def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_n
 
         r = load_run(config, model_override=model_config, model_name=model_name)
         m = run_pipeline(r, out_dir=out_dir, chunks=chunks, overwrite=overwrite, progress=not quiet,
-                         intermediates=intermediates, scheduler=scheduler)
+                         intermediates=intermediates, scheduler=scheduler, quicklook=quicklook)
     except NgnrmmError as exc:
         _fail(exc)
     s = m["summary"]
