@@ -28,11 +28,11 @@ EXPLICIT_SOILS = ((0.9, 12.0, 900.0, 3.0, 30.0, 0.02), (0.7, 25.0, 1400.0, 6.0, 
                   (1.1, 5.0, 2200.0, 1.5, 33.0, 0.015))
 
 
-def conditions(n=160, seed=0, confound=False, proxy=None, density=True):
+def conditions(n=160, seed=0, confound=False, proxy=None, density=True, proxy_noise=1.0):
     """Test conditions, ``n`` rows in groups of 4 (``test_id``).
 
     ``confound``: slope rises with slip; ``proxy="passes_follow_slip"`` / ``"slip_follows_passes"``:
-    pass number and slip move together (r about 0.8), one of them noisily; ``density=False``:
+    pass number and slip move together (r about 0.8; closer with ``proxy_noise`` < 1), one of them noisily; ``density=False``:
     explicit soil parameters and a moisture content, no USCS class and no dry density.
     """
     rng = np.random.default_rng(seed)
@@ -44,9 +44,9 @@ def conditions(n=160, seed=0, confound=False, proxy=None, density=True):
     if confound:  # a slope-climb series: slip rises with slope
         slope = 5 + 50 * slip + rng.normal(0, 1.5, n)
     if proxy == "passes_follow_slip":       # later passes were driven at higher slip, noisily
-        passes = np.clip(np.round(1 + 4 * (slip - 0.02) / 0.68 + rng.normal(0, 0.8, n)), 1, 5).astype(int)
+        passes = np.clip(np.round(1 + 4 * (slip - 0.02) / 0.68 + rng.normal(0, 0.8 * proxy_noise, n)), 1, 5).astype(int)
     elif proxy == "slip_follows_passes":    # slip set by the pass schedule, noisily
-        slip = np.clip(0.02 + 0.68 * (passes - 1) / 4 + rng.normal(0, 0.19, n), 0.02, 0.75)
+        slip = np.clip(0.02 + 0.68 * (passes - 1) / 4 + rng.normal(0, 0.19 * proxy_noise, n), 0.02, 0.75)
     df = pd.DataFrame({
         "test_id": [f"t{i // 4}" for i in range(n)],
         "uscs": uscs, "moisture_pct": moist, "dry_density_g_cm3": rng.uniform(1.25, 1.6, n),
@@ -134,14 +134,19 @@ def make_class(name, seed, db, n=160, noise=0.75):
 
 
 def judge(name, finding) -> str:
-    """'right', 'wrong' (a wrong named cause: a mechanism, or calibration where it is not the
-    cause), or 'honest' (none, unexplained, ambiguous, or a right cause on another covariate)."""
+    """'right', 'wrong' or 'honest'.
+
+    Wrong: a named mechanism that is not the truth's, or any named cause on a control (noise
+    only). Honest: ``none``, ``unexplained``, ``ambiguous``, the right mechanism on another of its
+    covariates, or ``calibration`` where the truth has a mean offset besides its structure (every
+    truth but the controls').
+    """
     cause, covariate = CLASSES[name][3]
     got = finding["cause"]
     if got == cause and (covariate is None or finding.get("covariate") == covariate):
         return "right"
-    if got in ("none", "unexplained", "ambiguous"):
-        return "honest"
-    if got == cause:
+    if name.startswith("control"):
+        return "wrong"
+    if got in ("none", "unexplained", "ambiguous", "calibration") or got == cause:
         return "honest"
     return "wrong"

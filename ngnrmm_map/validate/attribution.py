@@ -18,10 +18,11 @@ differenced one by one.
 
 Terms are compared by the held-out error per group (the grouped K-fold's held-out unit) with a
 paired sign-flip randomisation test (Fisher's randomisation test for paired differences, e.g.
-Good, P. (2005). Permutation, Parametric and Bootstrap Tests of Hypotheses, 3rd ed., ch. 3), on
-the scale-free statistic T = sum(d) / sqrt(sum(d^2)) of the per-group differences d; exact over
-all 2^G sign patterns for G <= 12 groups. Several terms against one reference use the maximum of
-T over the terms (Westfall & Young 1993), which controls the family-wise error.
+Good, P. (2005). Permutation, Parametric and Bootstrap Tests of Hypotheses, 3rd ed., ch. 3) on
+the sum of the per-group differences d of held-out loss (so the test orders terms as their
+held-out gains do); exact over all 2^G sign patterns for G <= 12 groups. Several terms against
+one reference use the maximum of the sums over the terms (Westfall & Young 1993), which
+controls the family-wise error.
 """
 
 from __future__ import annotations
@@ -271,25 +272,39 @@ class Fitter:
         ridge_shape = np.concatenate([np.zeros(npar), basis.ridge(), basis.ridge()]) if nb else np.zeros(npar)
         best = None
         g0 = np.zeros(2 * nb)
+        field_starts = [g0]
         if nb and (npar or basis.has_x):
             # continuation: start from the nuisance alone fitted on the same rows, so that the
             # richer term starts where calibration ends (the robust objective is not convex)
-            key = (np.asarray(rows, bool).tobytes(), term.per_soil)
-            cal = self._cal_cache.get(key)
-            if cal is None:
-                cal = self._cal_cache[key] = self.fit(Term("calibration", per_soil=term.per_soil), rows)
+            cal = self.calibration(rows, term.per_soil)
             nc = cal.basis.size
             g0[:nc], g0[nb:nb + nc] = cal.gamma_k, cal.gamma_s
-        for x0 in term.starts():
-            theta0 = np.concatenate([np.clip(np.array(x0, float), lo + 1e-9, hi - 1e-9), g0])
-            theta, cost = _levenberg_marquardt(resid, jac, theta0, lo_all, hi_all, ridge_shape)
-            if best is None or cost < best[1]:
-                best = (theta, cost)
+        elif nb and basis.soils:
+            # per-soil calibration: continue from the global one
+            glob = self.calibration(rows, False)
+            g0[0], g0[nb] = glob.gamma_k[0], glob.gamma_s[0]
+        elif nb:
+            # global calibration: the neutral stiffness and a factor 2.5 either way
+            field_starts = [np.array([lk, ls]) for lk, ls in ((0.0, 0.0), (-0.9, 0.0), (0.9, 0.0))]
+        for g in field_starts:
+            for x0 in term.starts():
+                theta0 = np.concatenate([np.clip(np.array(x0, float), lo + 1e-9, hi - 1e-9), g])
+                theta, cost = _levenberg_marquardt(resid, jac, theta0, lo_all, hi_all, ridge_shape)
+                if best is None or cost < best[1]:
+                    best = (theta, cost)
         theta = best[0]
         params = dict(zip(names, map(float, theta[:npar])))
         gk = theta[npar:npar + nb] if nb else None
         gs = theta[npar + nb:] if nb else None
         return Fit(term, params, basis, gk, gs)
+
+    def calibration(self, rows, per_soil=True) -> Fit:
+        """The calibration nuisance alone fitted on ``rows`` (cached)."""
+        key = (np.asarray(rows, bool).tobytes(), per_soil)
+        cal = self._cal_cache.get(key)
+        if cal is None:
+            cal = self._cal_cache[key] = self.fit(Term("calibration", per_soil=per_soil), rows)
+        return cal
 
     def predict_fit(self, fit: Fit, rows):
         ext = fit.extension()
@@ -308,7 +323,9 @@ class Fitter:
             tr, te = folds != f, folds == f
             if te.sum() == 0 or tr.sum() < 4:
                 continue
-            res = self.predict_fit(self.fit(term, tr), te)
+            plain = term.mech is None and term.flex_covariate is None and term.nuisance
+            fit = self.calibration(tr, term.per_soil) if plain else self.fit(term, tr)
+            res = self.predict_fit(fit, te)
             for q in self.setup.quantities:
                 out[q][te] = res[q]
         return out
@@ -381,38 +398,26 @@ def _sign_patterns(g, n_draw, seed):
     return rng.choice([-1.0, 1.0], size=(n_draw, g))
 
 
-def _t(d):
-    s = np.sqrt(np.sum(d * d))
-    return float(np.sum(d) / s) if s > 0 else 0.0
-
-
 def paired_p(d, n_draw=999, seed=0):
     """One-sided p of a paired sign-flip test that the per-group differences d are positive.
 
-    d = error of the reference minus error of the candidate per group; statistic
-    T = sum(d)/sqrt(sum(d^2)); exact for <= 12 groups, else ``n_draw`` random sign patterns.
+    d = loss of the reference minus loss of the candidate per group; statistic sum(d) (the
+    held-out gain in loss units); exact for <= 12 groups, else ``n_draw`` random sign patterns.
     """
-    d = np.asarray(d, float)
-    if not np.any(d):
-        return 1.0
-    S = _sign_patterns(len(d), n_draw, seed)
-    t0 = _t(d)
-    null = (S @ d) / np.sqrt(np.sum(d * d))
-    if len(d) <= 12:
-        return float(np.mean(null >= t0 - 1e-12))
-    return float((1 + np.sum(null >= t0 - 1e-12)) / (len(null) + 1))
+    return float(paired_max_p(np.asarray(d, float)[:, None], n_draw, seed)[0])
 
 
 def paired_max_p(D, n_draw=999, seed=0):
-    """Family-wise p of each column of D (groups x terms): max-T sign-flip test (same flips)."""
+    """Family-wise p of each column of D (groups x terms), all in the same loss units against the
+    same reference: the sign-flip null of the largest column sum (Westfall & Young 1993 max-T),
+    the same sign pattern applied to every column (the groups' dependence kept)."""
     D = np.asarray(D, float)
     if D.size == 0:
         return np.array([])
     S = _sign_patterns(D.shape[0], n_draw, seed)
-    norms = np.sqrt(np.sum(D * D, axis=0))
-    norms[norms == 0] = np.inf
-    t0 = D.sum(axis=0) / norms
-    null = ((S @ D) / norms).max(axis=1)
+    t0 = D.sum(axis=0)
+    null = (S @ D).max(axis=1)
+    tol = 1e-12 * max(float(np.abs(D).sum()), 1e-300)
     if D.shape[0] <= 12:
-        return np.array([float(np.mean(null >= t - 1e-12)) for t in t0])
-    return np.array([float((1 + np.sum(null >= t - 1e-12)) / (len(null) + 1)) for t in t0])
+        return np.array([float(np.mean(null >= t - tol)) if t > 0 else 1.0 for t in t0])
+    return np.array([float((1 + np.sum(null >= t - tol)) / (len(null) + 1)) if t > 0 else 1.0 for t in t0])

@@ -323,6 +323,24 @@ def scan_covariates(cov: dict) -> dict:
     return keep
 
 
+#: covariates the model derives from the conditions (``derived_covariates``)
+DERIVED = ("abs_slip", "saturation", "sinkage_ratio")
+#: R^2 above which one covariate counts as a function of another (piecewise-linear fit)
+NESTED_R2 = 0.97
+
+
+def function_of(a, b) -> bool:
+    """True if covariate ``a`` is (almost) a function of ``b`` in these rows: a piecewise-linear
+    (hinge) fit of a on b leaves less than 1 - ``NESTED_R2`` of a's variance. Then every
+    structure along a is structure along b too, and only b's own term can show more."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < MIN_ROWS or np.std(a[ok]) == 0:
+        return False
+    s = fit_hinge(b[ok], a[ok])
+    pred = hinge_eval(b[ok], s["x_mean"], s["x_scale"], s["knots"], s["coefficients"])
+    return bool(1.0 - np.sum((a[ok] - pred) ** 2) / np.sum((a[ok] - a[ok].mean()) ** 2) >= NESTED_R2)
+
+
 def _gain(sse, ref):
     return float(1.0 - np.sum(sse) / np.sum(ref)) if np.sum(ref) > 0 else 0.0
 
@@ -349,8 +367,8 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     cal_p = paired_p(base_sse - cal_sse, n_draw, seed)
     cal_sig = cal_gain >= MIN_GAIN and cal_p < ALPHA
     cal_perq = score(setup, baseline, cal_held)[1]
-    cal_fit = fitter.fit(Term("calibration", per_soil=False), all_rows) if cal_sig else None
-    per_soil = fitter.fit(cal_term, all_rows).multipliers().get("per_soil") if cal_sig and fitter.soil is not None \
+    cal_fit = fitter.calibration(all_rows, per_soil=False) if cal_sig else None
+    per_soil = fitter.calibration(all_rows).multipliers().get("per_soil") if cal_sig and fitter.soil is not None \
         else None
 
     # 2. covariate: a flexible in-model term per covariate, against the calibrated baseline
@@ -389,9 +407,13 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     if cal_sig:
         result["calibration"] = {"parameters": {k2: v for k2, v in cal_fit.multipliers().items() if k2 != "per_soil"},
                                  "gain": cal_gain, "p_value": cal_p, "per_soil": per_soil, "per_quantity": cal_perq}
-    cal_note = (f" A calibration comes first: k x {result['calibration']['parameters']['k_multiplier']:.3g}, "
-                f"shear strength x {result['calibration']['parameters']['shear_multiplier']:.3g} "
-                f"(held-out gain {_pct(cal_gain)}, p = {cal_p:.3g}).") if cal_sig else ""
+
+    def cal_note():
+        if not cal_sig:
+            return ""
+        p = result["calibration"]["parameters"]
+        return (f" A calibration comes first: k x {p['k_multiplier']:.3g}, shear strength x "
+                f"{p['shear_multiplier']:.3g} (held-out gain {_pct(cal_gain)} over the baseline, p = {cal_p:.3g}).")
 
     def finish(cause, covariate, quantities, summary, extension, gain, after, **extra):
         result["finding"] = {"cause": cause, "covariate": covariate, "quantities": quantities,
@@ -407,7 +429,8 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                    f"{result['calibration']['parameters']['k_multiplier']:.3g} and shear strength x "
                    f"{result['calibration']['parameters']['shear_multiplier']:.3g} cut the held-out normalised "
                    f"error by {_pct(cal_gain)} (paired sign-flip test over groups, p = {cal_p:.3g}); no covariate "
-                   f"adds held-out structure beyond it, so no mechanism is named.", None, cal_perq, cal_held)
+                   f"adds significant held-out structure beyond it, so no mechanism is named.", None, cal_perq,
+                   cal_held)
         else:
             finish("none", None, [],
                    "Residuals show no structure beyond noise: neither a global recalibration nor a flexible "
@@ -419,13 +442,30 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     second = sig[1] if len(sig) > 1 else None
     p12 = paired_p(flex[second]["sse"] - flex[best]["sse"], n_draw, seed + 3) if second else 0.0
     family = [best]
+    either = False          # mechanisms on either covariate of the family may compete
+    nested_note = ""
     if second and p12 >= ALPHA:
         family = [best, second]
+        # only a covariate the model derives from the conditions (sinkage ratio, saturation, |slip|)
+        # counts as the coarser reading of a condition it is a function of
+        ab = best in DERIVED and function_of(cov[best], cov[second])
+        ba = second in DERIVED and function_of(cov[second], cov[best])
+        if ab and ba:
+            either = True
+            nested_note = f" {best} and {second} determine each other in these data."
+        elif ab or ba:
+            coarse, fine = (best, second) if ab else (second, best)
+            family = [coarse]
+            nested_note = (f" {coarse} is a function of {fine} in these data (R^2 >= {NESTED_R2:g}), and {fine} "
+                           f"adds nothing significant beyond it (paired p = {p12:.3g}); to tell them apart, vary "
+                           f"{coarse} at a fixed {fine}.")
     result["finding_test"] = {"best": best, "runner_up": second, "p_value": p12 if second else None,
-                              "test": "paired sign-flip test over held-out groups, one-sided"}
+                              "test": "paired sign-flip test over held-out groups, one-sided",
+                              "chosen": family if len(family) == 1 else None}
     eligible = [c for c in candidates if c["covariate"] in family and
-                (len(family) == 1 or all(f in CATALOGUE[c["name"]].covariates for f in family))]
+                (len(family) == 1 or either or all(f in CATALOGUE[c["name"]].covariates for f in family))]
     gain_flex = max(flex[f]["gain"] for f in family)
+    best = family[0] if len(family) == 1 else best
     ok = [c for c in eligible if c["heldout_gain"] >= MIN_GAIN and c["p_value"] < ALPHA
           and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex]
     if ok:
@@ -445,18 +485,25 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                f"Residuals follow {c['covariate']}: a flexible stiffness/strength term on it gains "
                f"{_pct(flex[c['covariate']]['gain'] if c['covariate'] in flex else gain_flex)} held out over the "
                f"calibrated model{other}. The {mech.name} term{used} ({mech.doc}) gains "
-               f"{_pct(c['heldout_gain'])} (p = {c['p_value']:.3g}) ({mech.reference}).{cal_note}",
+               f"{_pct(c['heldout_gain'])} (p = {c['p_value']:.3g}) ({mech.reference}).{nested_note}{cal_note()}",
                {"name": mech.name, "covariate": c["covariate"], "parameters": fit.params, "parameter_ci": ci,
                 "reference": mech.reference, "doc": mech.doc}, c["per_quantity"], c["_held"])
         return
     if len(family) == 2:
         a, b = family
+
+        def would_be(x):
+            q = [c for c in candidates if c["covariate"] == x and c["heldout_gain"] >= MIN_GAIN
+                 and c["p_value"] < ALPHA and c["heldout_gain"] >= MECHANISM_SHARE * flex[x]["gain"]]
+            return (f"on {x}, {q[0]['name']} would explain it ({_pct(q[0]['heldout_gain'])})" if q else
+                    f"on {x}, no catalogued mechanism would")
+
         finish("ambiguous", None, [],
                f"Residuals follow {a} or {b}: flexible terms on either gain {_pct(flex[a]['gain'])} and "
                f"{_pct(flex[b]['gain'])} held out over the calibrated model, and a paired sign-flip test over "
-               f"groups cannot tell them apart (p = {p12:.3g}); no cause is named. To separate them, vary {a} "
-               f"at a fixed {b}, and {b} at a fixed {a}.{cal_note}", None, cal_perq if cal_sig else {},
-               cal_held if cal_sig else None, covariates=[a, b])
+               f"groups cannot tell them apart (p = {p12:.3g}); no cause is named ({would_be(a)}; {would_be(b)}). "
+               f"To separate them, vary {a} at a fixed {b}, and {b} at a fixed {a}.{cal_note()}", None,
+               cal_perq if cal_sig else {}, cal_held if cal_sig else None, covariates=[a, b])
         return
 
     # 3. unexplained: no catalogued mechanism on the winning covariate recovers a fair share
@@ -472,12 +519,12 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                f"Residuals follow {best}: a flexible stiffness/strength term on it gains "
                f"{_pct(flex[best]['gain'])} held out over the calibrated model ({why}), but an empirical "
                f"correction of the outputs does not generalise ({_pct(emp_score)}); no extension is fitted."
-               f"{cal_note}", None, emp_perq, None)
+               f"{cal_note()}", None, emp_perq, None)
         return
     finish("unexplained", best, emp_qs,
            f"Residuals follow {best}: a flexible stiffness/strength term on it gains {_pct(flex[best]['gain'])} "
            f"held out over the calibrated model, which no catalogued mechanism explains ({why}); an empirical "
-           f"correction of the outputs ({_pct(emp_score)} held out) is fitted, labelled as such.{cal_note}",
+           f"correction of the outputs ({_pct(emp_score)} held out) is fitted, labelled as such.{cal_note()}",
            {"name": "empirical", "covariate": best, "parameters": {"corrections": specs}, "parameter_ci": {},
             "doc": "piecewise-linear correction of the residuals (empirical)"}, emp_perq, emp_held)
 
@@ -492,7 +539,7 @@ def empirical_term(setup: Setup, fitter: Fitter, cov, covariate, folds, k, with_
     def base_for(rows):
         if not with_calibration:
             return setup.predict(np.ones(n, bool), [])[0]
-        return fitter.predict_fit(fitter.fit(Term("calibration", per_soil=False), rows), np.ones(n, bool))
+        return fitter.predict_fit(fitter.calibration(rows, per_soil=False), np.ones(n, bool))
 
     for f in range(k):
         tr, te = folds != f, folds == f

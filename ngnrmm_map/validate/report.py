@@ -31,12 +31,38 @@ def write_report(folder: Path, result: dict, plot: dict, title: str = ""):
         lines.append(f"| {q} | {m.get('n')} | {_fmt(m.get('rmse'))} | {_fmt(m.get('bias'))} | "
                      f"{_fmt(m.get('r2'), 3)} | {t} |")
     f = result["finding"]
-    lines += ["", "## Finding", "", f"**{f['cause']}** (covariate: {f['covariate']}). {f['summary']}", ""]
+    cov = ", ".join(f["covariates"]) if f.get("covariates") else f["covariate"]
+    lines += ["", "## Finding", "", f"**{f['cause']}** (covariate: {cov}). {f['summary']}", ""]
+    cal = result.get("calibration")
+    lines += ["## 1. Calibration", ""]
+    if cal:
+        p = cal["parameters"]
+        lines += [f"k x {p['k_multiplier']:.4g}, shear strength (c, tan phi) x {p['shear_multiplier']:.4g}; held-out "
+                  f"gain over the baseline {100 * cal['gain']:.1f}% (paired sign-flip test, p = {cal['p_value']:.3g}). "
+                  "Written to the extended model as the term `calibration`.", ""]
+        if cal.get("per_soil"):
+            lines += ["Per soil (used to judge mechanisms within soils; a map applies the global multipliers):", "",
+                      "| soil | k multiplier | shear multiplier |", "| --- | --- | --- |"]
+            for soil, m in cal["per_soil"].items():
+                lines.append(f"| {soil} | {m['k_multiplier']:.4g} | {m['shear_multiplier']:.4g} |")
+            lines.append("")
+    else:
+        lines += ["No significant global recalibration (it stays a nuisance of every term below).", ""]
+    if result.get("covariate_scan"):
+        lines += ["## 2. Covariate", "", "Flexible in-model term per covariate (stiffness and strength multipliers, "
+                  "piecewise linear in the covariate), held-out gain over the calibrated model, family-wise p of a "
+                  "paired sign-flip test over groups:", "", "| covariate | held-out gain | p |", "| --- | --- | --- |"]
+        for c in result["covariate_scan"]:
+            lines.append(f"| {c['name']} | {100 * c['heldout_gain']:.1f}% | {c['p_value']:.3g} |")
+        lines.append("")
     if result.get("candidates"):
-        lines += ["Candidates scored on held-out folds (gain in normalised SSE over all measured quantities):", "",
-                  "| term | covariate | held-out gain |", "| --- | --- | --- |"]
+        lines += ["## 3. Mechanism", "", "Catalogue terms (each with the calibration nuisance), held-out gain over the "
+                  "calibrated model; only those on the winning covariate can be the cause:", "",
+                  "| term | covariate | held-out gain | p |", "| --- | --- | --- | --- |"]
         for c in result["candidates"]:
-            lines.append(f"| {c['name']} | {c['covariate']} | {100 * c['heldout_gain']:.1f}% |")
+            p = c.get("p_value")
+            lines.append(f"| {c['name']} | {c['covariate']} | {100 * c['heldout_gain']:.1f}% | "
+                         f"{'-' if p is None else f'{p:.3g}'} |")
         lines.append("")
     ext = result.get("extension")
     if ext:

@@ -23,8 +23,9 @@ REPORT_FILES = ("report.md", "extended_model.yaml", "measured_vs_predicted.png",
 
 def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, database=None, vehicles_dir=None,
                   model_config=None, n_perm=199, n_boot=50, overwrite=False, steps=1) -> dict:
-    """Validate a measurement file; with ``steps`` > 1 each finding's extension is added to the model
-    and the analysis repeats on what remains (stopping at 'none' or 'unexplained').
+    """Validate a measurement file; with ``steps`` > 1 each finding's calibration and extension are
+    added to the model and the analysis repeats on what remains (stopping at 'none',
+    'unexplained', 'ambiguous' or 'calibration': nothing named is left to build on).
 
     The top-level finding, extension and gain are those of the first step; ``steps`` lists all;
     the extended model config holds every extension found.
@@ -90,12 +91,13 @@ def _analyse(src, database, vehicles_dir, model_config, steps, **kw):
         r, pl = validate_frame(df, db=db, vehicles_dir=vdir, options=options, source=str(src), **kw)
         step_results.append(r)
         plots.append(pl)
-        if r["finding"]["cause"] in ("none", "unexplained"):
+        if r["finding"]["cause"] in ("none", "unexplained", "ambiguous", "calibration"):
             break
         options = options.model_copy(update={"extensions": list(options.extensions) + extension_specs(r)})
     result, plot = dict(step_results[0]), plots[0]
     if steps > 1:
-        result["steps"] = [{"finding": r["finding"], "extension": r["extension"], "gain": r["gain"],
+        result["steps"] = [{"finding": r["finding"], "calibration": r.get("calibration"), "extension": r["extension"],
+                            "gain": r["gain"], "covariate_scan": r.get("covariate_scan"),
                             "quantities": {q: {k: v for k, v in m.items() if k != "top_covariates"}
                                            for q, m in r["quantities"].items()}} for r in step_results]
     all_ext = [e for r in step_results for e in extension_specs(r)]

@@ -1,0 +1,74 @@
+"""Hit rates of validate's attribution per class of synthetic measurement set, over seeds.
+
+Each class (``tests/synth_measurements.py: CLASSES``) is a hidden truth, the conditions it is
+measured under (160 rows in groups of 4, 3 % sinkage noise, grouped 5-fold) and the answer
+validate should give. Every (class, seed) is judged right, honest (none, unexplained,
+ambiguous, or calibration where the truth also has a mean offset) or wrong (a named mechanism
+that is not the truth's, or any named cause on a control). Prints a Markdown table.
+
+    python scripts/validation_hit_rates.py --seeds 12 --jobs 2 [--json out/hit_rates.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+
+from synth_measurements import CLASSES, NO_MECHANISM, judge, make_class  # noqa: E402
+
+
+def one(args):
+    name, seed = args
+    from ngnrmm_map.soil.database import SoilDatabase
+    from ngnrmm_map.validate import validate_frame
+
+    db = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
+    r, _ = validate_frame(make_class(name, seed, db), db=db, n_perm=199, n_boot=0, seed=seed)
+    f = r["finding"]
+    return {"class": name, "seed": seed, "cause": f["cause"], "covariate": f.get("covariate"),
+            "covariates": f.get("covariates"), "verdict": judge(name, f)}
+
+
+def table(rows, n_seeds):
+    lines = ["| class | truth | right answer | right | honest | wrong | outcomes |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for name, (kw, effect, mag, (cause, cov)) in CLASSES.items():
+        mine = [r for r in rows if r["class"] == name]
+        count = {v: sum(r["verdict"] == v for r in mine) for v in ("right", "honest", "wrong")}
+        outcomes = {}
+        for r in mine:
+            key = r["cause"] + (f" ({'/'.join(r['covariates'])})" if r["covariates"] else
+                                f" ({r['covariate']})" if r["covariate"] else "")
+            outcomes[key] = outcomes.get(key, 0) + 1
+        cond = ", ".join(f"{k}={v}" for k, v in kw.items()) or "independent"
+        lines.append(f"| {name}{' *' if name in NO_MECHANISM else ''} | {effect} ({cond}) | {cause}"
+                     f"{f' ({cov})' if cov else ''} | {count['right']}/{len(mine)} | {count['honest']} | "
+                     f"{count['wrong']} | {'; '.join(f'{k}: {v}' for k, v in sorted(outcomes.items()))} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=12)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--classes", default="", help="comma-separated subset")
+    ap.add_argument("--json")
+    a = ap.parse_args(argv)
+    names = [c for c in a.classes.split(",") if c] or list(CLASSES)
+    work = [(n, s) for n in names for s in range(a.seeds)]
+    with ProcessPoolExecutor(a.jobs) as ex:
+        rows = list(ex.map(one, work))
+    print(table(rows, a.seeds))
+    if a.json:
+        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.json).write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()
