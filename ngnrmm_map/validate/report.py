@@ -81,6 +81,14 @@ def write_report(folder: Path, result: dict, plot: dict, title: str = ""):
         lines.append(f"Extended model config: `{Path(result.get('model_config', 'extended_model.yaml')).name}`.")
         lines.append("")
 
+    if not ext and result.get("gain"):
+        lines += ["## Held-out RMSE with the calibration alone" if result.get("calibration") else
+                  "## Held-out RMSE of the best correction tried", "",
+                  "| quantity | RMSE before | RMSE after | relative gain |", "| --- | --- | --- | --- |"]
+        for q, g in result["gain"].items():
+            lines.append(f"| {q} | {_fmt(g['rmse_before'])} | {_fmt(g['rmse_after'])} | {100 * g['relative_gain']:.1f}% |")
+        lines.append("")
+
     meas, base, after = plot["measured"], plot["baseline"], plot["after"]
     qs = [q for q in meas if q != "go"]
     if qs:
