@@ -13,6 +13,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 import yaml
 from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, PlainSerializer, ValidationError, create_model,
                       field_validator, model_validator)
+from pydantic_core import PydanticCustomError
 
 from .codes import DEFAULT_USCS_CODES, canonical_class, known_class_names
 from .errors import ConfigError
@@ -250,9 +251,44 @@ class RasterClasses(_Strict):
         return out
 
 
+class TextureLayers(_Strict):
+    """Rasters from which the USCS class is derived per cell (``ngnrmm_map.soil.classify``):
+    sand, silt and clay [% of the < 2 mm fraction], liquid limit and plasticity index [%], and
+    optionally organic matter [% by weight] and gravel [% of the whole soil > 2 mm]."""
+
+    sand: str
+    silt: str
+    clay: str
+    liquid_limit: str
+    plasticity_index: str
+    organic_matter: Optional[str] = None
+    gravel: Optional[str] = None
+
+
+class TextureClasses(_Strict):
+    """``{from_texture: {sand: PATH, silt: PATH, clay: PATH, liquid_limit: PATH, plasticity_index:
+    PATH, organic_matter: PATH, gravel: PATH}}`` (the last two optional)."""
+
+    from_texture: TextureLayers
+
+    @model_validator(mode="before")
+    @classmethod
+    def _this_form(cls, v):
+        # a mapping without 'from_texture' is another form of 'uscs' (a path with a field or codes):
+        # a wrong-kind error here leaves the messages to the form that fits
+        if isinstance(v, dict) and "from_texture" not in v:
+            raise PydanticCustomError("texture_form_type", "Input should be {from_texture: {sand: ..., ...}}")
+        return v
+
+    @property
+    def path(self) -> str:
+        """The sand layer: the file that stands for the class layer (``grid: {like: uscs}``)."""
+        return self.from_texture.sand
+
+
 class Inputs(_Strict):
     dem: str
-    uscs: Union[str, VectorClasses, RasterClasses]
+    uscs: Union[str, VectorClasses, RasterClasses, TextureClasses]
     moisture: Union[str, float]
     density: Union[str, float]
     temperature: Union[str, float]

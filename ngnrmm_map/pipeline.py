@@ -53,6 +53,7 @@ from .terrain import (
     grade_layer,
     raster_classes,
     raster_layer,
+    texture_classes,
     vector_classes,
 )
 
@@ -254,6 +255,10 @@ def build_inputs(run: ResolvedRun, grid: Grid, chunks: int):
     elif hasattr(u, "field"):
         p = run.resolve(u.path)
         layers["uscs"] = vector_classes(p, grid, chunks, field=u.field, vlayer=u.layer)
+    elif hasattr(u, "from_texture"):
+        t = {k: run.resolve(v) for k, v in u.from_texture.model_dump().items() if v is not None}
+        layers["uscs"] = texture_classes(t, grid, chunks)
+        p = t["sand"]                 # the class's first layer; the manifest's config names all of them
     else:
         p = run.resolve(u.path)
         layers["uscs"] = raster_classes(p, grid, chunks, codes=u.codes)

@@ -116,6 +116,25 @@ TABLE_RANGES = (
 )
 
 BY_LAYER = {r.layer: r for r in STATE_RANGES if r.layer}
+
+#: Texture and Atterberg limits, from which a soil's USCS class is derived when it is not given
+#: (:mod:`ngnrmm_map.soil.classify`): table columns and ``inputs.uscs.from_texture`` layers. Kept
+#: apart from :data:`BY_COLUMN`: they are checked only where a class is derived from them.
+_PCT_FRACTION = "a percentage by weight of the < 2 mm fraction: g/kg (SoilGrids) reads as up to 1000"
+TEXTURE_RANGES = (
+    Range("sand_pct", 0.0, 100.0, "%", "sand", _PCT_FRACTION),
+    Range("silt_pct", 0.0, 100.0, "%", "silt", _PCT_FRACTION),
+    Range("clay_pct", 0.0, 100.0, "%", "clay", _PCT_FRACTION),
+    Range("liquid_limit_pct", 0.0, 1000.0, "% (water content)", "liquid_limit",
+          "liquid limits reach about 500 % in montmorillonite clays and peats; 1000 catches a value in per mille"),
+    Range("plasticity_index_pct", 0.0, 1000.0, "%", "plasticity_index",
+          "LL - PL: 0 for non-plastic soils, below the liquid limit"),
+    Range("organic_matter_pct", 0.0, 100.0, "% by weight", "organic_matter", "a percentage by weight"),
+    Range("gravel_pct", 0.0, 100.0, "% by weight of the whole soil", "gravel",
+          "the share of the whole soil coarser than 2 mm"),
+)
+TEXTURE_BY_COLUMN = {r.column: r for r in TEXTURE_RANGES}
+TEXTURE_BY_LAYER = {r.layer: r for r in TEXTURE_RANGES}
 BY_COLUMN = {r.column: r for r in STATE_RANGES + TABLE_RANGES}
 
 

@@ -2,7 +2,9 @@
 
 Column names follow DESIGN section 5. Soil per row either by ``uscs`` + state
 (``moisture_pct``, ``dry_density_g_cm3``, ``temperature_C`` default 20, ``layer_depth_m``
-default none) or by explicit parameters (``soil_n, soil_kc_kN_m_n1, soil_kphi_kN_m_n2,
+default none; a row without ``uscs`` gets its class from ``sand_pct, silt_pct, clay_pct,
+liquid_limit_pct, plasticity_index_pct``, optionally ``organic_matter_pct, gravel_pct``:
+:func:`uscs_by_texture`) or by explicit parameters (``soil_n, soil_kc_kN_m_n1, soil_kphi_kN_m_n2,
 soil_c_kPa, soil_phi_deg, soil_K_m``; the shear values are then the interface's). Running gear
 per row either by ``vehicle`` (a YAML name in the vehicles folder) or by ``wheel_radius_m,
 wheel_width_m, load_N`` (per wheel), ``tire_deflection_m`` (default 0), ``n_axles`` (default 1),
@@ -31,11 +33,16 @@ from .atomic import check_output, write_csv_atomic
 from .config import ModelOptions, load_model_options, load_vehicle
 from .errors import ConfigError, InputError, UnknownSoilClassError
 from .model import Gear, evaluate_cells, soil_from_database, soil_from_parameters
-from .ranges import BY_COLUMN, Range, bekker_modulus_bad
+from .ranges import BY_COLUMN, TEXTURE_BY_COLUMN, Range, bekker_modulus_bad
+from .soil.classify import texture_sum_bad, uscs_from_texture
 from .soil.database import SoilDatabase
 
 log = logging.getLogger(__name__)
 
+#: Columns from which a row without ``uscs`` gets its class (:func:`uscs_by_texture`), and the
+#: optional ones.
+TEXTURE_COLUMNS = ("sand_pct", "silt_pct", "clay_pct", "liquid_limit_pct", "plasticity_index_pct")
+TEXTURE_OPTIONAL_COLUMNS = ("organic_matter_pct", "gravel_pct")
 SOIL_PARAM_COLUMNS = ("soil_n", "soil_kc_kN_m_n1", "soil_kphi_kN_m_n2", "soil_c_kPa", "soil_phi_deg", "soil_K_m")
 WHEEL_COLUMNS = ("wheel_radius_m", "wheel_width_m", "load_N")
 PREDICTED_COLUMNS = ("sinkage_m", "motion_resistance_coef", "traction_coef", "dp_coef", "drawbar_pull_N",
@@ -228,6 +235,7 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
                          f"no {', '.join(empty)}): give all of {', '.join(SOIL_PARAM_COLUMNS)}, or none and 'uscs'",
                          path=source, layer="soil")
     need_db = ~explicit_soil
+    df = uscs_by_texture(df, source, need_db)
     classes = np.zeros(n, np.int64)            # USCS codes; 0 = nodata where the soil is explicit
     if need_db.any():
         if "uscs" not in df.columns:
@@ -374,6 +382,57 @@ def _at(mask):
     return ("row " if int(np.count_nonzero(mask)) == 1 else "rows ") + _rows(mask)
 
 
+def uscs_by_texture(df: pd.DataFrame, source="table", rows=None) -> pd.DataFrame:
+    """``df`` with the ``uscs`` of its ``rows`` (a mask; all rows if None) that have no class
+    filled in from texture and Atterberg limits (:func:`ngnrmm_map.soil.classify.uscs_from_texture`).
+
+    Such a row needs all of :data:`TEXTURE_COLUMNS` (sand, silt and clay % of the < 2 mm
+    fraction, liquid limit and plasticity index %); ``organic_matter_pct`` and ``gravel_pct``
+    are optional (without them no soil is organic and coarse soils are sands). A row's ``uscs``,
+    where given, is kept. InputError naming the column and the rows for a value outside its range
+    (:data:`ngnrmm_map.ranges.TEXTURE_RANGES`), a row with some of the columns but not all, or
+    sand + silt + clay more than 5 % from 100.
+    """
+    present = [c for c in TEXTURE_COLUMNS + TEXTURE_OPTIONAL_COLUMNS if c in df.columns]
+    if not present:
+        return df
+    n = len(df)
+    rows = np.ones(n, bool) if rows is None else np.asarray(rows, bool)
+    no_class = rows & (_blank(df["uscs"]) if "uscs" in df.columns else np.ones(n, bool))
+    vals = {c: numeric_column(df, c, source, TEXTURE_BY_COLUMN[c], empty_hint="where 'uscs' is given")
+            for c in present}
+    given = np.array([np.isfinite(vals[c]) if c in vals else np.zeros(n, bool) for c in TEXTURE_COLUMNS])
+    by_texture = no_class & given.all(axis=0)
+    partial = no_class & given.any(axis=0) & ~by_texture
+    if partial.any():
+        i = int(np.flatnonzero(partial)[0])
+        empty = [c for c, g in zip(TEXTURE_COLUMNS, given[:, i]) if not g]
+        raise InputError(f"{_at(partial)}: no 'uscs' and some texture columns but not all (row {i + 1} has no "
+                         f"{', '.join(empty)}): give 'uscs', or all of {', '.join(TEXTURE_COLUMNS)}",
+                         path=source, layer="uscs")
+    if not by_texture.any():
+        return df
+    bad = by_texture & texture_sum_bad(vals["sand_pct"], vals["silt_pct"], vals["clay_pct"])
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        total = vals["sand_pct"][i] + vals["silt_pct"][i] + vals["clay_pct"][i]
+        raise InputError(f"sand + silt + clay not within 5 of 100 % at {_at(bad)} (first: {total:g}): they are % of "
+                         "the < 2 mm fraction and sum to 100", path=source, layer="sand_pct, silt_pct, clay_pct")
+    sel = {c: v[by_texture] for c, v in vals.items()}
+    names = uscs_from_texture(*(sel[c] for c in TEXTURE_COLUMNS), organic_matter_pct=sel.get("organic_matter_pct"),
+                              gravel_pct=sel.get("gravel_pct"))
+    none = np.zeros(n, bool)
+    none[np.flatnonzero(by_texture)[names == ""]] = True
+    if none.any():
+        raise InputError(f"no class from texture at {_at(none)}: sand + silt + clay is 0", path=source,
+                         layer="sand_pct, silt_pct, clay_pct")
+    out = df.copy()
+    uscs = out["uscs"].astype(object).to_numpy(copy=True) if "uscs" in out.columns else np.full(n, "", object)
+    uscs[by_texture] = names
+    out["uscs"] = uscs
+    return out
+
+
 def _class_codes(series, source, index=None):
     """Class codes of the USCS names in ``series``, which holds the table rows ``index`` (0-based;
     all rows if None). UnknownSoilClassError names the unknown names and their rows."""
@@ -426,7 +485,7 @@ def predict_file(conditions, out_csv, database=None, vehicles_dir=None, model_co
     df = read_table(src, "conditions")
     options = load_options(model_config, model_name)
     db = None
-    if "uscs" in df.columns and options.name != "cone_index":
+    if ("uscs" in df.columns or "sand_pct" in df.columns) and options.name != "cone_index":
         if not dbp.is_file():
             raise InputError("soil database not found (pass --database)", path=dbp, layer="database")
         db = SoilDatabase.from_csv(dbp)
@@ -456,6 +515,7 @@ def predict_frame_ci(df, vehicles_dir, options: ModelOptions = ModelOptions(), s
     from .cone_index_model import evaluate_cells_ci
 
     raw, df = df, check_table(df, source)
+    df = uscs_by_texture(df, source)
     n = len(df)
     for col in ("uscs", "moisture_pct", "vehicle"):
         if col not in df.columns:

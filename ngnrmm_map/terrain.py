@@ -254,6 +254,51 @@ def vector_classes(path, grid: Grid, chunks: int, field: str = "USCS", vlayer=No
                          name=f"rasterize-{layer}-{abs(hash((str(path), grid)))}")
 
 
+#: the layers of ``inputs.uscs.from_texture``, in the order of the classifier's arguments
+TEXTURE_LAYERS = ("sand", "silt", "clay", "liquid_limit", "plasticity_index", "organic_matter", "gravel")
+
+
+def _texture_block(*blocks, names=(), paths=()):
+    """Class indices (uint8, 0 = nodata) of one chunk from its texture and limit fields.
+
+    InputError naming the layer and the file for values outside the layer's range
+    (:data:`ngnrmm_map.ranges.TEXTURE_BY_LAYER`) or sand + silt + clay more than 5 from 100 %.
+    """
+    from .ranges import TEXTURE_BY_LAYER
+    from .soil.classify import texture_sum_bad, uscs_from_texture
+
+    v = dict(zip(names, blocks))
+    for name, path in zip(names, paths):
+        rng = TEXTURE_BY_LAYER[name]
+        bad = rng.outside(v[name])
+        if bad.any():
+            a = v[name][bad]
+            raise InputError(f"{int(bad.sum())} cell(s) out of physical range in a chunk: found {a.min():.4g}.."
+                             f"{a.max():.4g}, expected {rng.text()} ({rng.reason})", path=path, layer=name)
+    bad = texture_sum_bad(v["sand"], v["silt"], v["clay"])
+    if bad.any():
+        s = (v["sand"] + v["silt"] + v["clay"])[bad]
+        raise InputError(f"sand + silt + clay not within 5 of 100 % in {int(bad.sum())} cell(s) of a chunk "
+                         f"(found {s.min():.4g}..{s.max():.4g}): they are % of the < 2 mm fraction",
+                         path=", ".join(str(p) for p in paths[:3]), layer="sand, silt, clay")
+    return uscs_from_texture(v["sand"], v["silt"], v["clay"], v["liquid_limit"], v["plasticity_index"],
+                             organic_matter_pct=v.get("organic_matter"), gravel_pct=v.get("gravel"), as_index=True)
+
+
+def texture_classes(paths: dict, grid: Grid, chunks: int) -> da.Array:
+    """USCS class indices per cell (uint8, 0 = nodata) derived from texture and limit rasters.
+
+    ``paths`` maps the layers of :data:`TEXTURE_LAYERS` (``organic_matter`` and ``gravel``
+    optional) to files; each is read as a field (bilinear onto the grid) and every chunk is
+    classified by :func:`ngnrmm_map.soil.classify.uscs_from_texture`. A cell where a needed
+    layer is nodata is nodata.
+    """
+    names = tuple(n for n in TEXTURE_LAYERS if paths.get(n) is not None)
+    arrays = [raster_layer(paths[n], grid, n, chunks) for n in names]
+    return da.map_blocks(_texture_block, *arrays, names=names, paths=tuple(str(paths[n]) for n in names),
+                         dtype=np.uint8)
+
+
 # --------------------------------------------------------------------------- slope
 def horn_grade(dem_block, xres, yres):
     """Steepest grade tan(theta) [-] by Horn's (1981) 3x3 finite differences.
