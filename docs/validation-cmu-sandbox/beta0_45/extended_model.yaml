@@ -11,27 +11,12 @@ model:
     rock_paved: firm
     urban: firm
   extensions:
+  - name: calibration
+    parameters:
+      k_multiplier: 0.37885377463135333
+      shear_multiplier: 1.854881425040988
   - name: slip_sinkage
     parameters:
-      n1_drive: 0.6157886623762208
-      n1_brake: 1.1094958733388693
-  - name: bulldozing
-    parameters:
-      a: 1.2260084460742702
-  - name: empirical
-    quantity: drawbar_pull_N
-    covariate: load_N
-    relative_eps: null
-    x_mean: 22.3763444537037
-    x_scale: 2.1081944044787004
-    knots:
-    - -0.4989779175340428
-    - 0.11946243940372049
-    - 0.7078953644530344
-    coefficients:
-    - 2.802542156972597
-    - 3.7922799948932506
-    - -3.264857967910566
-    - 1.0942169919708027
-    - 0.7732684817031191
+      n1_drive: 0.23417983183867783
+      n1_brake: 0.7048255518563314
   pass_number: 1
