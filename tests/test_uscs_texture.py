@@ -243,3 +243,16 @@ def test_texture_config_is_strict(tmp_path):
     text = r.output + (r.stderr if r.stderr_bytes is not None else "")
     assert r.exit_code != 0 and "inputs.uscs.from_texture.organic: unknown key" in text, text
     assert "organic_matter" in text
+
+
+def test_the_sand_layer_stands_for_the_class_layer(tmp_path):
+    # grid: {like: uscs} and the input-overwrite guard take the sand raster's path
+    b = make_theatre(tmp_path / "b")
+    d = yaml.safe_load(b.read_text())
+    d["inputs"]["uscs"] = {"from_texture": {"sand": "sand.tif", "silt": "silt.tif", "clay": "clay.tif",
+                                            "liquid_limit": "ll.tif", "plasticity_index": "pi.tif"}}
+    d["grid"] = {"like": "uscs"}
+    b.write_text(yaml.safe_dump(d))
+    run = load_run(b)
+    assert run.input_path("uscs") == (tmp_path / "b" / "sand.tif").resolve()
+    assert run.config.inputs.uscs.from_texture.gravel is None
