@@ -227,13 +227,8 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
     n = len(df)
     given = np.array([np.isfinite(_num(df, c)) for c in SOIL_PARAM_COLUMNS])
     explicit_soil = given.all(axis=0)
-    partial = given.any(axis=0) & ~explicit_soil
-    if partial.any():
-        i = int(np.flatnonzero(partial)[0])
-        empty = [c for c, g in zip(SOIL_PARAM_COLUMNS, given[:, i]) if not g]
-        raise InputError(f"{_at(partial)}: some explicit soil parameters but not all (row {i + 1} has "
-                         f"no {', '.join(empty)}): give all of {', '.join(SOIL_PARAM_COLUMNS)}, or none and 'uscs'",
-                         path=source, layer="soil")
+    _all_or_none(given, given.any(axis=0) & ~explicit_soil, SOIL_PARAM_COLUMNS, "some explicit soil parameters",
+                 f"give all of {', '.join(SOIL_PARAM_COLUMNS)}, or none and 'uscs'", source, "soil")
     need_db = ~explicit_soil
     df = uscs_by_texture(df, source, need_db)
     classes = np.zeros(n, np.int64)            # USCS codes; 0 = nodata where the soil is explicit
@@ -370,6 +365,15 @@ def _merge(ex, a, b):
     return type(a)(**kw)
 
 
+def _all_or_none(given, partial, columns, what, remedy, source, layer):
+    """InputError at the rows in ``partial`` that give some of ``columns`` (``given``: columns x rows) but not all."""
+    if partial.any():
+        i = int(np.flatnonzero(partial)[0])
+        empty = [c for c, g in zip(columns, given[:, i]) if not g]
+        raise InputError(f"{_at(partial)}: {what} but not all (row {i + 1} has no {', '.join(empty)}): {remedy}",
+                         path=source, layer=layer)
+
+
 def _rows(mask):
     """The 1-based data rows of ``mask`` (the first 8)."""
     idx = np.flatnonzero(mask) + 1
@@ -403,13 +407,9 @@ def uscs_by_texture(df: pd.DataFrame, source="table", rows=None) -> pd.DataFrame
             for c in present}
     given = np.array([np.isfinite(vals[c]) if c in vals else np.zeros(n, bool) for c in TEXTURE_COLUMNS])
     by_texture = no_class & given.all(axis=0)
-    partial = no_class & given.any(axis=0) & ~by_texture
-    if partial.any():
-        i = int(np.flatnonzero(partial)[0])
-        empty = [c for c, g in zip(TEXTURE_COLUMNS, given[:, i]) if not g]
-        raise InputError(f"{_at(partial)}: no 'uscs' and some texture columns but not all (row {i + 1} has no "
-                         f"{', '.join(empty)}): give 'uscs', or all of {', '.join(TEXTURE_COLUMNS)}",
-                         path=source, layer="uscs")
+    _all_or_none(given, no_class & given.any(axis=0) & ~by_texture, TEXTURE_COLUMNS,
+                 "no 'uscs' and some texture columns", f"give 'uscs', or all of {', '.join(TEXTURE_COLUMNS)}",
+                 source, "uscs")
     if not by_texture.any():
         return df
     bad = by_texture & texture_sum_bad(vals["sand_pct"], vals["silt_pct"], vals["clay_pct"])

@@ -18,6 +18,18 @@ X0, Y0, RES = 700000.0, 4070000.0, 30.0
 H, W = 48, 64
 
 
+def write_rows(path, rows):
+    """Write a list of dicts as a CSV table (columns in order of first appearance); returns the path."""
+    import csv
+
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, cols)
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
 def write_raster(path, array, crs=UTM, transform=None, nodata=-9999.0, dtype=None):
     array = np.asarray(array)
     dtype = dtype or array.dtype

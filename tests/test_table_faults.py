@@ -4,7 +4,6 @@ Every case ends in ``error: <message naming the file and the problem>`` with exi
 writes no output; the edge values of every physical range still pass.
 """
 
-import csv
 import hashlib
 import json
 import os
@@ -17,6 +16,7 @@ from click.testing import CliRunner
 from ngnrmm_map.cli.main import cli
 from ngnrmm_map.ranges import BY_COLUMN
 
+from conftest import write_rows as _write
 from conftest import REPO
 from synth_measurements import conditions, hidden_truth
 
@@ -35,13 +35,6 @@ def _run(*args):
     return CliRunner().invoke(cli, list(map(str, args)), catch_exceptions=False)
 
 
-def _write(path, rows):
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, cols)
-        w.writeheader()
-        w.writerows(rows)
-    return path
 
 
 def _base(column):

@@ -2,7 +2,6 @@
 path (a row by texture predicts as the same row by its class) and a run with texture rasters
 (the same map as the same theatre with the equivalent class raster)."""
 
-import csv
 
 import numpy as np
 import pandas as pd
@@ -17,6 +16,7 @@ from ngnrmm_map.config import load_run
 from ngnrmm_map.pipeline import run_pipeline
 from ngnrmm_map.soil.classify import a_line, above_u_line, texture_sum_bad, uscs_from_texture
 
+from conftest import write_rows as _write
 from conftest import H, W, make_theatre, write_raster
 
 NaN = float("nan")
@@ -106,13 +106,6 @@ def test_chart_lines():
 
 
 # --------------------------------------------------------------------------- the table tools
-def _write(path, rows):
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, cols)
-        w.writeheader()
-        w.writerows(rows)
-    return path
 
 
 def _predict(tmp_path, rows, *extra):
