@@ -325,7 +325,9 @@ def test_fitted_model_configs_still_load_as_written(path):
     m = load_model_options(path)
     assert m.extensions == written and all(type(e) is dict for e in m.extensions)
     assert m.model_dump(mode="json")["extensions"] == written
-    assert {e["name"] for e in m.extensions} == {"slip_sinkage", "bulldozing", "empirical"}
+    # every entry a known, typed extension (the names come from the catalogue of the fit's time)
+    from ngnrmm_map.config import EXTENSION_ENTRIES
+    assert m.extensions and {e["name"] for e in m.extensions} <= set(EXTENSION_ENTRIES)
 
 
 def test_omitted_parameters_stay_omitted(tmp_path):
