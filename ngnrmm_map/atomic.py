@@ -29,19 +29,26 @@ UMASK = _read_umask()
 FILE_MODE = 0o666 & ~UMASK
 
 
-def jsonable(o):
-    """``o`` with numpy scalars and arrays as Python values and NaN / inf as None (JSON null)."""
+def jsonable(o, digits: int | None = None):
+    """``o`` with numpy scalars and arrays as Python values and NaN / inf as None (JSON null).
+
+    With ``digits``, floats are rounded to that many significant digits, so that a result that
+    did not change is written byte for byte the same (the last digits of a fit move with
+    threading and BLAS).
+    """
     if isinstance(o, dict):
-        return {str(k): jsonable(v) for k, v in o.items()}
+        return {str(k): jsonable(v, digits) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
-        return [jsonable(v) for v in o]
+        return [jsonable(v, digits) for v in o]
     if isinstance(o, np.ndarray):
-        return jsonable(o.tolist())
+        return jsonable(o.tolist(), digits)
     if isinstance(o, np.integer):
         return int(o)
     if isinstance(o, (float, np.floating)):
         f = float(o)
-        return f if math.isfinite(f) else None
+        if not math.isfinite(f):
+            return None
+        return float(f"{f:.{digits}g}") if digits and f != 0.0 else f
     if isinstance(o, np.bool_):
         return bool(o)
     return o

@@ -455,6 +455,7 @@ def test_validate_refuses_an_earlier_report(tmp_path):
     assert run_cli(*args).exit_code == 0
     rid = json.loads((rep / "manifest.json").read_text())["run_id"]
     assert json.loads((tmp_path / "r.json").read_text())["run_id"] == rid
+    first_json = json.loads((tmp_path / "r.json").read_text())
     (tmp_path / "r.json").unlink()
     r = run_cli(*args)
     assert r.exit_code == 2 and "--overwrite" in r.output and "extended_model.yaml" in r.output, r.output
@@ -465,5 +466,11 @@ def test_validate_refuses_an_earlier_report(tmp_path):
     r = run_cli("validate", csv, "--json", tmp_path / "r2.json", "--report", old)
     assert r.exit_code == 2 and "extended_model.yaml" in r.output
     assert (old / "extended_model.yaml").read_text() == "model: {}\n"
+    before_model = (rep / "extended_model.yaml").read_text()
     assert run_cli(*args, "--overwrite").exit_code == 0
     assert json.loads((rep / "manifest.json").read_text())["run_id"] != rid
+    # the same data give the same numbers, to the digit (only the run's id differs)
+    assert (rep / "extended_model.yaml").read_text() == before_model
+    after_json = json.loads((tmp_path / "r.json").read_text())
+    first_json.pop("run_id"), after_json.pop("run_id")
+    assert first_json == after_json

@@ -16,6 +16,10 @@ from ..table import default_config_path, read_table
 from .core import extension_specs, validate_frame
 from .report import write_report
 
+#: Significant digits of the numbers validate writes (JSON, extended model): reruns on the same
+#: data give the same files.
+REPORT_DIGITS = 6
+
 #: Files a report folder holds (to recognise one written before manifests).
 REPORT_FILES = ("report.md", "extended_model.yaml", "measured_vs_predicted.png", "residuals_vs_covariates.png",
                 "manifest.json", *(f"step{i}" for i in range(2, 6)))
@@ -50,7 +54,7 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
         model_cfg = report_dir / "extended_model.yaml"
         result["model_config"] = str(model_cfg)
         extended = base_options.model_dump(mode="json")
-        extended["extensions"] = list(extended.get("extensions", [])) + jsonable(all_ext)
+        extended["extensions"] = list(extended.get("extensions", [])) + jsonable(all_ext, digits=REPORT_DIGITS)
         header = (f"# Extended model fitted by `ngnrmm-map validate` on {src.name}\n"
                   f"# finding: {result['finding']['cause']} ({result['finding']['covariate']})\n"
                   f"# use: ngnrmm-map run CONFIG --model-config {model_cfg}\n")
@@ -62,7 +66,7 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
                 sub.mkdir()
                 write_report(sub, {**r, "model_config": str(model_cfg)}, pl, title=f"{src.name}, step {i}")
         result["run_id"] = folder.run_id
-        clean = jsonable(result)
+        clean = jsonable(result, digits=REPORT_DIGITS)
         if json_in_report:
             write_json_atomic(tmp / json_out.name, clean)
         outputs = sorted(f.name for f in tmp.iterdir())
