@@ -79,6 +79,12 @@ def test_stac_item_names_every_output(run_dir):
     import pystac
     from pyproj import Transformer
 
+    import pystac.validation
+
+    # against the STAC 1.1 item schema and the projection and raster extensions' schemas, as
+    # written (pystac carries the schemas: no network)
+    used = pystac.validation.validate_dict(json.loads((run_dir / "stac-item.json").read_text()))
+    assert any("item-spec" in u for u in used) and any("projection" in u for u in used)
     item = pystac.Item.from_file(str(run_dir / "stac-item.json"))
     m = json.loads((run_dir / "manifest.json").read_text())
     assert item.id == m["run_id"]
