@@ -58,14 +58,13 @@ def write(ds, out_dir, overwrite: bool = False) -> dict:
     as ``ngnrmm-map run``. Returns the manifest (``run_id``, ``outputs``)."""
     import dask
     import dask.array as da
-    import rasterio
     from affine import Affine
     from rasterio.crs import CRS
 
     from .grid import Grid
     from .io.folder import ResultFolder
-    from .io.verify import verify_geotiff, writing
-    from .io.writers import WindowWriter, cast_for, describe_band, to_cog, write_style
+    from .io.verify import writing
+    from .io.writers import WindowWriter, cast_for, open_stage, publish
     from .pipeline import OUTPUTS, RUN_FILES
 
     specs = [s for s in OUTPUTS if s.field in ds.data_vars]
@@ -82,14 +81,9 @@ def write(ds, out_dir, overwrite: bool = False) -> dict:
         lock, datasets, sources, targets = threading.Lock(), [], [], []
         try:
             for spec in specs:
-                stage = folder.stage / ("stage-" + spec.name)
-                with writing(stage):
-                    d = rasterio.open(stage, "w", driver="GTiff", width=grid.width, height=grid.height, count=1,
-                                      dtype=spec.dtype, crs=grid.crs, transform=grid.transform, nodata=spec.nodata,
-                                      tiled=True, blockxsize=256, blockysize=256, BIGTIFF="IF_SAFER")
-                    datasets.append(d)
-                    describe_band(d, spec)
-                    d.update_tags(units=spec.units, run_id=folder.run_id, **{k: str(v) for k, v in ds.attrs.items()})
+                tags = {**{k: str(v) for k, v in ds.attrs.items()}, "units": spec.units, "run_id": folder.run_id}
+                d = open_stage(folder.stage, spec, grid, 256, tags)
+                datasets.append(d)
                 sources.append(da.asarray(ds[spec.field].data))
                 targets.append(WindowWriter(d, lock, cast_for(spec)))
             with writing(folder.stage / "stage-*.tif", "the staged GeoTIFFs"), np.errstate(all="ignore"):
@@ -100,18 +94,8 @@ def write(ds, out_dir, overwrite: bool = False) -> dict:
             for d in datasets:
                 if not d.closed:
                     d.close()
-        names = []
-        for spec in specs:
-            stage, dst = folder.stage / ("stage-" + spec.name), folder.stage / spec.name
-            with writing(dst):
-                to_cog(stage, dst, spec, grid)
-                stage.unlink()
-                style = write_style(folder.stage, spec, run_id=folder.run_id)
-            verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=folder.run_id)
-            names += [spec.name] + ([style] if style else [])
-        manifest = {"kind": "map", "dataset_attrs": dict(ds.attrs)}
-        folder.commit(names + ["manifest.json"], manifest)
-    return {"run_id": folder.run_id, "outputs": names + ["manifest.json"], **manifest}
+        names = [n for spec in specs for n in publish(folder.stage, spec, grid, folder.run_id)]
+        return folder.commit(names + ["manifest.json"], {"kind": "map", "dataset_attrs": dict(ds.attrs)})
 
 
 def predict(df, **kw):

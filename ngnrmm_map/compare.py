@@ -35,8 +35,8 @@ from .errors import InputError, OutputError
 from .grid import target_grid
 from .io.folder import ResultFolder, read_manifest
 from .io.styles import AGREEMENT_CLASSES
-from .io.verify import verify_geotiff, verify_geotiff_readable, verify_png, writing
-from .io.writers import FLOAT_NODATA, OutputSpec, describe_band, to_cog, write_style
+from .io.verify import verify_geotiff_readable, verify_png, writing
+from .io.writers import FLOAT_NODATA, OutputSpec, open_stage, publish
 from .pipeline import build_inputs
 from .terrain import grade_layer
 
@@ -187,13 +187,11 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
                                   *(b["folder"] / n for n in FILES), cfg])
     with folder:
         tmp = folder.stage
-        prof = dict(driver="GTiff", width=width, height=height, count=1, crs=grid.crs, transform=grid.transform,
-                    tiled=True, blockxsize=256, blockysize=256, compress="deflate", BIGTIFF="IF_SAFER")
         with rasterio.open(a["folder"] / "go_nogo.tif") as ga, rasterio.open(b["folder"] / "go_nogo.tif") as gb, \
                 rasterio.open(a["folder"] / "speed_made_good_kph.tif") as sa, \
                 rasterio.open(b["folder"] / "speed_made_good_kph.tif") as sb, \
-                rasterio.open(tmp / "stage-agree.tif", "w", dtype="uint8", nodata=AGREEMENT_NODATA, **prof) as da_, \
-                rasterio.open(tmp / "stage-diff.tif", "w", dtype="float32", nodata=FLOAT_NODATA, **prof) as dd:
+                open_stage(tmp, OUTPUTS[0], grid, 256, {**_tags(OUTPUTS[0], a, b), "run_id": folder.run_id}) as da_, \
+                open_stage(tmp, OUTPUTS[1], grid, 256, {**_tags(OUTPUTS[1], a, b), "run_id": folder.run_id}) as dd:
             for r0 in range(0, height, strip_rows):
                 win = Window(0, r0, width, min(strip_rows, height - r0))
                 go_a, go_b = _read_masked(ga, win), _read_masked(gb, win)
@@ -220,15 +218,8 @@ def compare_runs(run_a, run_b, out_dir, overwrite=False, quicklook=True, strip_r
                 np.add.at(slope_counts, (si, ag), 1)
                 for q, v in enumerate((smg_a[ok], smg_b[ok], diff[ok])):
                     np.add.at(slope_sums, (si, q), v)
-            for ds, spec in ((da_, OUTPUTS[0]), (dd, OUTPUTS[1])):
-                describe_band(ds, spec)
-                ds.update_tags(**_tags(spec, a, b), run_id=folder.run_id)
-        for stage, spec in (("stage-agree.tif", OUTPUTS[0]), ("stage-diff.tif", OUTPUTS[1])):
-            with writing(tmp / spec.name):
-                to_cog(tmp / stage, tmp / spec.name, spec, grid)
-                (tmp / stage).unlink()
-            verify_geotiff(tmp / spec.name, width=width, height=height, dtype=spec.dtype, run_id=folder.run_id)
-            write_style(tmp, spec, run_id=folder.run_id)
+        for spec in OUTPUTS:
+            publish(tmp, spec, grid, folder.run_id)
 
         table = summary_table(counts, sums)
         with writing(tmp / "summary.csv"):
@@ -341,10 +332,10 @@ def write_compare_quicklook(folder: Path, png: Path, table, label_a: str, label_
     import matplotlib.pyplot as plt
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
-    from .quicklook import _read_small
+    from .quicklook import read_small
 
-    agree, bnds, _ = _read_small(folder / "go_agreement.tif")
-    diff, _, _ = _read_small(folder / "smg_difference_kph.tif")
+    agree, bnds, _ = read_small(folder / "go_agreement.tif")
+    diff, _, _ = read_small(folder / "smg_difference_kph.tif")
     ext = (bnds.left, bnds.right, bnds.bottom, bnds.top)
     colours = ["#1a9641", "#7f7f7f", "#2b83ba", "#d7191c"]
     labels = ["both GO", "both NOGO", "A-only GO", "B-only GO"]

@@ -28,7 +28,7 @@ from .errors import InputError, NgnrmmError
 from .grid import Grid, target_grid
 from .io.folder import ResultFolder, checkpoint
 from .io.styles import GO_CLASSES, LIMITING_CLASSES
-from .io.verify import verify_geotiff, verify_png, writing
+from .io.verify import verify_png, writing
 from .io.writers import (
     FLOAT_NODATA,
     OutputSpec,
@@ -37,10 +37,9 @@ from .io.writers import (
     blocksize,
     cast_for,
     check_free_space,
-    describe_band,
     estimate_output_bytes,
-    to_cog,
-    write_style,
+    open_stage,
+    publish,
 )
 from .kernel import MAP_FIELDS, run_map_kernel
 from .manifest import Stats
@@ -301,13 +300,11 @@ def moisture_as_fraction(value, path) -> str | None:
     if isinstance(value, (int, float)):
         hi = float(value)
     else:
+        from .quicklook import read_small
         try:
-            with rasterio.open(path) as src:
-                f = max(1, int(np.ceil(max(src.width, src.height) / 512)))
-                a = src.read(1, out_shape=(max(1, src.height // f), max(1, src.width // f)), masked=True)
+            a = np.ma.masked_invalid(read_small(path, 512)[0])
         except rasterio.errors.RasterioError:
             return None
-        a = np.ma.masked_invalid(a)
         if not a.count():
             return None
         hi = float(a.max())
@@ -414,11 +411,9 @@ def _run_pipeline(run, out_dir, chunks, overwrite, progress, scheduler, intermed
             verify_png(png)
             timings["quicklook_s"] = time.perf_counter() - t3
         timings["total_s"] = time.perf_counter() - t0
-        manifest = run_manifest.manifest(run, grid, paths, chunks, specs, summary, timings, scheduler)
-        manifest = {"run_id": folder.run_id, **manifest}
         with writing(tmp_dir / "manifest.json"):
-            folder.commit(names, manifest)
-    return manifest
+            return folder.commit(names, run_manifest.manifest(run, grid, paths, chunks, specs, summary, timings,
+                                                              scheduler))
 
 
 def warm_up(block_fn, progress=False, **kw) -> float:
@@ -462,17 +457,8 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
     bs = blocksize(chunks)
     try:
         for spec in specs:
-            prof = dict(driver="GTiff", width=grid.width, height=grid.height, count=1, dtype=spec.dtype,
-                        crs=grid.crs, transform=grid.transform, nodata=spec.nodata, tiled=True,
-                        blockxsize=bs, blockysize=bs, BIGTIFF="IF_SAFER")
-            # staged uncompressed: the chunks' writes (under one lock) are copies, and the
-            # outputs are compressed once, by the COG conversion on every core
-            stage = tmp_dir / ("stage-" + spec.name)
-            with writing(stage):
-                ds = rasterio.open(stage, "w", **prof)
-                datasets.append(ds)
-                describe_band(ds, spec)
-                ds.update_tags(**_tags(spec, run), run_id=folder.run_id)
+            ds = open_stage(tmp_dir, spec, grid, bs, {**_tags(spec, run), "run_id": folder.run_id})
+            datasets.append(ds)
             targets.append(WindowWriter(ds, lock, cast_for(spec)))
         # One store target takes each chunk's whole stack: it writes every output window and adds
         # the chunk to the summary, so a chunk is released as soon as it is written (no
@@ -502,13 +488,7 @@ def _compute_and_stage(run, grid, stack, specs, folder, chunks, scheduler, progr
 
     t2 = time.perf_counter()
     for spec in specs:
-        stage, dst = tmp_dir / ("stage-" + spec.name), tmp_dir / spec.name
-        with writing(dst):
-            to_cog(stage, dst, spec, grid)
-            stage.unlink()
-        verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=folder.run_id)
-        with writing(tmp_dir / (spec.style_name or spec.name)):
-            write_style(tmp_dir, spec, speed_max=run.vehicle.max_speed_kph, run_id=folder.run_id)
+        publish(tmp_dir, spec, grid, folder.run_id, speed_max=run.vehicle.max_speed_kph)
         checkpoint("cog:" + spec.name)
     timings["cog_s"] = time.perf_counter() - t2
     return stats

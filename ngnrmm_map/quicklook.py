@@ -11,7 +11,8 @@ from .codes import LIMITING_FACTORS
 from .io.styles import GO_CLASSES, LIMITING_COLOURS, NOGO_GREY
 
 
-def _read_small(path: Path, max_side=800):
+def read_small(path: Path, max_side=800):
+    """Band 1 of ``path`` decimated to at most ``max_side`` cells a side (masked), its bounds and CRS."""
     with rasterio.open(path) as src:
         f = max(1, int(np.ceil(max(src.width, src.height) / max_side)))
         a = src.read(1, out_shape=(max(1, src.height // f), max(1, src.width // f)), masked=True)
@@ -37,9 +38,9 @@ def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.figure import Figure
 
-    go, b, crs = _read_small(folder / "go_nogo.tif")
-    smg, _, _ = _read_small(folder / "speed_made_good_kph.tif")
-    lf, _, _ = _read_small(folder / "limiting_factor.tif")
+    go, b, crs = read_small(folder / "go_nogo.tif")
+    smg, _, _ = read_small(folder / "speed_made_good_kph.tif")
+    lf, _, _ = read_small(folder / "limiting_factor.tif")
     ext = (b.left, b.right, b.bottom, b.top)
     fig = Figure(figsize=(16, 5.2))
     FigureCanvasAgg(fig)

@@ -177,17 +177,17 @@ def test_file_size_limit(prev, limit):
 
 def test_truncated_output_is_caught_before_commit(prev, monkeypatch):
     """A GeoTIFF that GDAL wrote short without an error never reaches the folder."""
-    from ngnrmm_map import pipeline
+    from ngnrmm_map.io import writers
 
     cfg, f, old = prev
-    real = pipeline.to_cog
+    real = writers.to_cog
 
     def short(src, dst, spec, grid):
         real(src, dst, spec, grid)
         if spec.name == "speed_made_good_kph.tif":
             with open(dst, "r+b") as fh:
                 fh.truncate(os.path.getsize(dst) * 2 // 3)
-    monkeypatch.setattr(pipeline, "to_cog", short)
+    monkeypatch.setattr(writers, "to_cog", short)
     r = run_cli("run", cfg, "--out", f, "--overwrite", "--quiet")
     assert r.exit_code == 2 and "speed_made_good_kph.tif" in r.output and "read back" in r.output, r.output
     assert one_run(f) == old and temp_entries(f) == []

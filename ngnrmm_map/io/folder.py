@@ -103,18 +103,9 @@ def project_files(folder: Path, known: Iterable[str]) -> set[str]:
     names = set(m.get("outputs", [])) if m and isinstance(m.get("outputs"), list) else set()
     names |= {MANIFEST} | set(known)
     present = set(os.listdir(folder))
-    out = {n for n in names if n in present}
-    out |= {n for n in present if n.startswith(_LEGACY_TMP)}
-    out |= {n for n in present for p in out.copy() if n != p and n.startswith(p) and n[len(p):] in _SIDECARS}
-    return out
-
-
-def _is_within(p: Path, folder: Path) -> bool:
-    try:
-        p.resolve().relative_to(folder.resolve())
-        return True
-    except ValueError:
-        return False
+    out = names & present
+    out |= {p + s for p in out for s in _SIDECARS if p + s in present}
+    return out | {n for n in present if n.startswith(_LEGACY_TMP)}
 
 
 # --------------------------------------------------------------------------- the folder
@@ -204,7 +195,7 @@ class ResultFolder:
                                     "pass --overwrite to replace them")
         replaced = ours | self.known
         for p in self.inputs:
-            if _is_within(p, self.path) and p.resolve().parent == self.path.resolve() and p.name in replaced:
+            if p.resolve().parent == self.path.resolve() and p.name in replaced:
                 raise OutputError(f"input file '{p}' is in the output folder and would be replaced by the "
                                   f"{self.what}'s outputs; choose another output folder")
             if p.exists() and p.resolve() == self.path.resolve():
@@ -254,20 +245,18 @@ class ResultFolder:
         self._made_parents = []
 
     # ---------------------------------------------------------------- commit
-    def commit(self, outputs: list[str], manifest: dict | None = None) -> None:
-        """Make the staged outputs the folder's content, atomically.
+    def commit(self, outputs: list[str], manifest: dict | None = None) -> dict:
+        """Make the staged outputs the folder's content, atomically; returns the manifest written.
 
         ``outputs`` are the names the run wrote into :attr:`stage` (verified by the caller);
-        ``manifest`` (written as ``manifest.json`` with ``run_id`` and ``outputs``) defaults to a
-        minimal one. Files of the old folder that this project did not write stay.
+        ``manifest`` (written as ``manifest.json`` with ``run_id`` first and ``outputs``) defaults
+        to a minimal one. Files of the old folder that this project did not write stay.
         """
         stage = self.stage
         missing = [n for n in outputs if n != MANIFEST and not (stage / n).exists()]
         if missing:
             raise OutputError(f"outputs {missing} were not written to '{stage}'")
-        m = dict(manifest or {})
-        m["run_id"] = self.run_id
-        m["outputs"] = list(outputs)
+        m = {"run_id": self.run_id, **(manifest or {}), "outputs": list(outputs)}
         _write_json_synced(stage / MANIFEST, m)
         _fsync_dir(stage)
         checkpoint("staged")
@@ -291,7 +280,7 @@ class ResultFolder:
                 checkpoint("exchanged")
                 self.stage = None
                 _fsync_dir(self.path.parent)
-                return
+                return m
             if _exchange(stage, self.path):
                 retired = stage          # the stage's name now holds the old folder
             else:
@@ -311,6 +300,7 @@ class ResultFolder:
         checkpoint("exchanged")
         _retire(retired, self.path, moved_later)
         checkpoint("cleaned")
+        return m
 
 
 def _retire(old: Path, live: Path, foreign: Iterable[str]):
@@ -378,9 +368,3 @@ def _fsync_dir(path: Path):
         pass
     finally:
         os.close(fd)
-
-
-def fsync_file(path) -> None:
-    """Flush a written file to disk (before it is committed)."""
-    with open(path, "rb+") as fh:
-        os.fsync(fh.fileno())

@@ -7,7 +7,6 @@ tile of every overview catches that (GDAL writes a COG's full-resolution tiles l
 
 from __future__ import annotations
 
-import json
 import logging
 import warnings
 from contextlib import contextmanager
@@ -101,14 +100,6 @@ def _read_corner_tiles(ds):
     ds.read(1, window=Window(0, 0, min(bw, w), min(bh, h)))
     r0, c0 = ((h - 1) // bh) * bh, ((w - 1) // bw) * bw
     ds.read(1, window=Window(c0, r0, w - c0, h - r0))
-
-
-def verify_json(path):
-    """Parse back a written JSON file."""
-    try:
-        json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise OutputError(f"written file '{Path(path).name}' cannot be read back ({exc})") from None
 
 
 def verify_png(path):

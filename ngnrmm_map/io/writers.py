@@ -18,6 +18,7 @@ from rasterio.shutil import copy as rio_copy
 from ..errors import OutputError
 from ..grid import Grid
 from .styles import colour_table, qml_paletted, qml_speed
+from .verify import verify_geotiff, writing
 
 FLOAT_NODATA = -9999.0
 #: GDAL block cache of the COG conversion [MB]: the copy streams tile by tile, and a large cache
@@ -65,6 +66,36 @@ def write_style(folder: Path, spec: OutputSpec, speed_max: float = 100.0, run_id
         xml = xml.replace("\n", f"\n<!-- run_id: {run_id} -->\n", 1)
     (folder / name).write_text(xml)
     return name
+
+
+def open_stage(stage_dir: Path, spec: OutputSpec, grid: Grid, block: int, tags: dict):
+    """Open the staged GeoTIFF of ``spec`` (``stage-<name>``) for writing: tiled, uncompressed
+    (the COG conversion compresses once, on every core), described and tagged."""
+    stage = stage_dir / ("stage-" + spec.name)
+    with writing(stage):
+        ds = rasterio.open(stage, "w", driver="GTiff", width=grid.width, height=grid.height, count=1,
+                           dtype=spec.dtype, crs=grid.crs, transform=grid.transform, nodata=spec.nodata,
+                           tiled=True, blockxsize=block, blockysize=block, BIGTIFF="IF_SAFER")
+        try:
+            describe_band(ds, spec)
+            ds.update_tags(**tags)
+        except BaseException:
+            ds.close()
+            raise
+    return ds
+
+
+def publish(stage_dir: Path, spec: OutputSpec, grid: Grid, run_id: str, speed_max: float = 100.0) -> list[str]:
+    """Convert the closed staged GeoTIFF of ``spec`` to its COG, read that back, write its QGIS
+    style; returns the names written (the COG, and the style if it has one)."""
+    stage, dst = stage_dir / ("stage-" + spec.name), stage_dir / spec.name
+    with writing(dst):
+        to_cog(stage, dst, spec, grid)
+        stage.unlink()
+    verify_geotiff(dst, width=grid.width, height=grid.height, dtype=spec.dtype, run_id=run_id)
+    with writing(stage_dir / (spec.style_name or spec.name)):
+        style = write_style(stage_dir, spec, speed_max=speed_max, run_id=run_id)
+    return [spec.name] + ([style] if style else [])
 
 
 class WindowWriter:
