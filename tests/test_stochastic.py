@@ -18,9 +18,9 @@ from ngnrmm_map.cli.main import cli
 from ngnrmm_map.codes import CLASS_INDEX
 from ngnrmm_map.config import ModelOptions, load_run, load_vehicle
 from ngnrmm_map.models.gear import Gear
-from ngnrmm_map.models.random import normal_quantile, truncated_normal, uniform
+from ngnrmm_map.models.random import normal, normal_quantile, normals, truncated_from, truncated_normal, uniform
 from ngnrmm_map.models.simple_terramechanics import MAP_FIELDS, STOCHASTIC_ROW, map_cells
-from ngnrmm_map.models.stochastic import Uncertainty, correlation_keys
+from ngnrmm_map.models.stochastic import Uncertainty, _percentile_ranks, _percentiles, correlation_keys
 from ngnrmm_map.pipeline import run_pipeline
 from ngnrmm_map.soil.database import SoilDatabase
 from ngnrmm_map.table import predict_frame
@@ -61,6 +61,45 @@ def test_random_numbers_are_uniform_and_normal_and_keyed():
     t = np.array([truncated_normal(1.0, 4.0, 0.1, 1e9, 3, k, 0, 0) for k in range(20000)])
     assert t.min() >= 0.1
     assert t.mean() == pytest.approx(stats.truncnorm.mean((0.1 - 1) / 4, np.inf, loc=1, scale=4), rel=0.02)
+
+
+def test_block_draws_are_the_scalar_draws_bit_for_bit():
+    # the two-pass block normals against the scalar inverse CDF, over 20000 keys (~1000 in the
+    # tails); truncated_from from the block's first draw against truncated_normal, with bounds
+    # that reject some, most or all of the first draws
+    keys = np.arange(20000, dtype=np.uint64) * np.uint64(7919)
+    p, z = np.empty(keys.size), np.empty(keys.size)
+    normals(11, keys, 0, keys.size, 4, 3, p, z)
+    ref = np.array([normal(11, int(k), 4, 3) for k in keys])
+    assert np.array_equal(z, ref)
+    assert ((p < 0.02425) | (p > 1 - 0.02425)).sum() > 500
+    for mean, sd, lo, hi in ((1.0, 4.0, 0.1, 1e9), (0.0, 1.0, 2.5, 3.0), (5.0, 0.5, -1.0, 9.0), (0.0, 1.0, 40.0, 41.0),
+                             (2.0, 0.0, 0.0, 1.0)):
+        got = [truncated_from(mean, sd, lo, hi, z[j], 11, int(keys[j]), 4, 3) for j in range(0, 20000, 97)]
+        want = [truncated_normal(mean, sd, lo, hi, 11, int(keys[j]), 4, 3) for j in range(0, 20000, 97)]
+        assert got == want
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 7, 100, 256, 257, 400])
+def test_percentiles_are_the_sorted_samples_interpolation(m):
+    # counting ranks (m <= 256) and the sort beyond give the same bits as interpolating the
+    # sorted samples, v[lo] + (h - lo)(v[lo + 1] - v[lo]), h = (m - 1) q, with ties (zeros for
+    # NOGO samples, repeated speeds) and distinct values; numpy's default percentile to 1e-12
+    # (numpy interpolates from the upper neighbour above the midpoint)
+    rng = np.random.default_rng(m)
+    for v in (rng.normal(40.0, 5.0, m), np.where(rng.random(m) < 0.4, 0.0, rng.choice([30.0, 55.5, 88.0], m)),
+              np.full(m, 88.0)):
+        srt = np.sort(v)
+        want = []
+        for q in (0.1, 0.5, 0.9):
+            h = (m - 1) * q
+            lo = int(np.floor(h))
+            want.append(srt[-1] if lo >= m - 1 else srt[lo] + (h - lo) * (srt[lo + 1] - srt[lo]))
+        res = np.empty(3)
+        ranks = _percentile_ranks(m)
+        _percentiles(v.copy(), m, ranks, np.empty(ranks.size), res)
+        assert res.tolist() == want
+        np.testing.assert_allclose(res, np.percentile(v, [10, 50, 90]), rtol=1e-12)
 
 
 def test_degenerate_case_is_the_deterministic_map_exactly():

@@ -68,6 +68,16 @@ def normal_cdf(x):
 
 
 @jit
+def _central_quantile(p):
+    """Acklam's central rational function (the inverse CDF for p in [0.02425, 0.97575]); finite
+    for every p in (0, 1), branch-free, so a loop over it vectorises."""
+    q = p - 0.5
+    r = q * q
+    return ((((((_A[0] * r + _A[1]) * r + _A[2]) * r + _A[3]) * r + _A[4]) * r + _A[5]) * q
+            / (((((_B[0] * r + _B[1]) * r + _B[2]) * r + _B[3]) * r + _B[4]) * r + 1.0))
+
+
+@jit
 def normal_quantile(p):
     """Phi^-1(p) for p in (0, 1) by Acklam's rational approximation (relative error < 1.2e-9)."""
     if p < _P_LOW:
@@ -75,10 +85,7 @@ def normal_quantile(p):
         x = ((((((_C[0] * q + _C[1]) * q + _C[2]) * q + _C[3]) * q + _C[4]) * q + _C[5])
              / ((((_D[0] * q + _D[1]) * q + _D[2]) * q + _D[3]) * q + 1.0))
     elif p <= 1.0 - _P_LOW:
-        q = p - 0.5
-        r = q * q
-        x = ((((((_A[0] * r + _A[1]) * r + _A[2]) * r + _A[3]) * r + _A[4]) * r + _A[5]) * q
-             / (((((_B[0] * r + _B[1]) * r + _B[2]) * r + _B[3]) * r + _B[4]) * r + 1.0))
+        x = _central_quantile(p)
     else:
         q = math.sqrt(-2.0 * math.log(1.0 - p))
         x = -((((((_C[0] * q + _C[1]) * q + _C[2]) * q + _C[3]) * q + _C[4]) * q + _C[5])
@@ -93,6 +100,22 @@ def normal(seed, key, sample, var):
 
 
 @jit
+def normals(seed, keys, s0, m, sample, var, p, z):
+    """z[j] = :func:`normal` (seed, keys[s0 + j], sample, var) for j < m, the same bits, in two
+    passes: the uniforms and the central rational function for every cell (branch-free, so the
+    loop runs in SIMD lanes), then the two tails' log and sqrt for the ~5 % of cells in them.
+    ``p`` is scratch of at least m."""
+    for j in range(m):
+        u = uniform(seed, keys[s0 + j], sample, var)
+        p[j] = u
+        z[j] = _central_quantile(u)
+    for j in range(m):
+        u = p[j]
+        if u < _P_LOW or u > 1.0 - _P_LOW:
+            z[j] = normal_quantile(u)
+
+
+@jit
 def truncated_normal(mean, sd, lo, hi, seed, key, sample, var):
     """mean + sd Z with Z standard normal truncated so that the value lies in [lo, hi] (exact);
     ``mean`` itself where sd is 0 or NaN.
@@ -103,7 +126,19 @@ def truncated_normal(mean, sd, lo, hi, seed, key, sample, var):
     """
     if not sd > 0.0:
         return mean
-    for attempt in range(8):
+    return truncated_from(mean, sd, lo, hi, normal(seed, key, sample, var), seed, key, sample, var)
+
+
+@jit
+def truncated_from(mean, sd, lo, hi, z0, seed, key, sample, var):
+    """:func:`truncated_normal` given its first draw z0 = :func:`normal` (seed, key, sample, var)
+    (from :func:`normals`): the same value, the later draws made only where z0 is rejected."""
+    if not sd > 0.0:
+        return mean
+    x = mean + sd * z0
+    if lo <= x <= hi:
+        return x
+    for attempt in range(1, 8):
         x = mean + sd * normal_quantile(uniform(seed, key, sample, var + 64 * attempt))
         if lo <= x <= hi:
             return x

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..physics._law import jit
 from ..soil.kernel import SD_ROWS, SOIL_ROWS, soil_kernel
-from .random import normal, truncated_normal
+from .random import normals, truncated_from
 from .st_kernel import st_cells
 from .terms import fill_covariates
 
@@ -82,18 +82,20 @@ def _lognormal(mean, sd, z):
 
 
 @jit
-def _draw_parameters(f, j, seed, key, s):
-    """Draw the ST parameters of column j of the soil rows ``f`` in place; True if a std is missing."""
+def _draw_parameters(f, j, z, seed, key, s):
+    """Draw the ST parameters of column j of the soil rows ``f`` in place, from the first draws
+    ``z`` (rows: variables n, k, c, phi, K; :func:`~ngnrmm_map.models.random.normals`); True if
+    a std is missing."""
     missing = False
     one_layer = f[4, j] == math.inf
     sd = f[10, j]
     if sd > 0.0:
-        f[1, j] = truncated_normal(f[1, j], sd, 0.05, 5.0, seed, key, s, 2)
+        f[1, j] = truncated_from(f[1, j], sd, 0.05, 5.0, z[0, j], seed, key, s, 2)
     elif sd != sd:
         missing = True
     sd = f[11, j]
     if sd > 0.0:
-        f[0, j] = _lognormal(f[0, j], sd, normal(seed, key, s, 3))
+        f[0, j] = _lognormal(f[0, j], sd, z[1, j])
     elif sd != sd:
         missing = True
     if one_layer:
@@ -101,31 +103,72 @@ def _draw_parameters(f, j, seed, key, s):
         f[3, j] = f[1, j]
     sd = f[12, j]
     if sd > 0.0:
-        f[5, j] = truncated_normal(f[5, j], sd, 0.0, math.inf, seed, key, s, 4)
+        f[5, j] = truncated_from(f[5, j], sd, 0.0, math.inf, z[2, j], seed, key, s, 4)
     elif sd != sd:
         missing = True
     sd = f[13, j]
     if sd > 0.0:                 # tan(phi), its sd from phi's by the delta method: sd_phi (1 + tan^2 phi)
         t = f[6, j]
-        f[6, j] = truncated_normal(t, math.radians(sd) * (1.0 + t * t), 0.0, _TAN60, seed, key, s, 5)
+        f[6, j] = truncated_from(t, math.radians(sd) * (1.0 + t * t), 0.0, _TAN60, z[3, j], seed, key, s, 5)
     elif sd != sd:
         missing = True
     sd = f[14, j]
     if sd > 0.0:
-        f[7, j] = _lognormal(f[7, j], sd, normal(seed, key, s, 6))
+        f[7, j] = _lognormal(f[7, j], sd, z[4, j])
     elif sd != sd:
         missing = True
     return missing
 
 
+#: the percentiles a stochastic map reports
+_QS = np.array([0.1, 0.5, 0.9])
+#: up to this many samples the order statistics are found by counting (m^2 compares in SIMD
+#: lanes: 11-15 ns per sample at 100 against a sort's 24-27); beyond, by a sort
+_RANK_MAX = 256
+
+
 @jit
-def _percentile(v, m, q):
-    """numpy's default percentile (linear between order statistics) of the sorted v[:m]."""
-    h = (m - 1) * q
-    lo = int(math.floor(h))
-    if lo >= m - 1:
-        return v[m - 1]
-    return v[lo] + (h - lo) * (v[lo + 1] - v[lo])
+def _order_statistics(v, m, ranks, vals):
+    """vals[t] = the ranks[t]-th smallest of v[:m] (0-based, ties in index order, as a stable
+    sort puts them): each value's rank is the count of values before it in that order."""
+    for i in range(m):
+        x = v[i]
+        c = 0
+        for k in range(m):
+            y = v[k]
+            c += (y < x) | ((y == x) & (k < i))
+        for t in range(ranks.size):
+            if ranks[t] == c:
+                vals[t] = x
+
+
+@jit
+def _percentiles(v, m, ranks, vals, res):
+    """numpy's default percentiles (linear between order statistics) :data:`_QS` of v[:m] into
+    ``res``; ``ranks`` from :func:`_percentile_ranks` (v may be reordered)."""
+    if m <= _RANK_MAX:
+        _order_statistics(v, m, ranks, vals)
+    else:
+        v[:m].sort()
+        for t in range(ranks.size):
+            vals[t] = v[ranks[t]]
+    for q in range(_QS.size):
+        h = (m - 1) * _QS[q]
+        lo = int(math.floor(h))
+        a, b = vals[2 * q], vals[2 * q + 1]
+        res[q] = b if lo >= m - 1 else a + (h - lo) * (b - a)
+
+
+@jit
+def _percentile_ranks(m):
+    """The order statistics (0-based ranks) each percentile of :data:`_QS` over m values reads:
+    floor(h) and the one above it (the last where h is m - 1), h = (m - 1) q."""
+    ranks = np.empty(2 * _QS.size, np.int64)
+    for q in range(_QS.size):
+        lo = int(math.floor((m - 1) * _QS[q]))
+        ranks[2 * q] = min(lo, m - 1)
+        ranks[2 * q + 1] = min(lo + 1, m - 1)
+    return ranks
 
 
 @jit
@@ -149,7 +192,14 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     gf = np.empty(B)
     ws = np.empty(B)
     rs = np.empty(B)
-    spd = np.empty((B, N))                 # a cell's samples side by side, sorted in place
+    spd = np.empty((B, N))                 # a cell's samples side by side
+    pb = np.empty(B)
+    zw = np.empty(B)
+    zr = np.empty(B)
+    zd = np.empty((5, B if database else 0))
+    ranks = _percentile_ranks(N)
+    vals = np.empty(ranks.size)
+    pct = np.empty(_QS.size)
     ngo = np.zeros(B)
     ok0 = np.zeros(B, np.bool_)
     nostd = np.zeros(B)
@@ -165,18 +215,23 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             ngo[j] = 0.0
             nostd[j] = 0.0
         for s in range(N):
+            normals(seed, keys, s0, m, s, 0, pb, zw)
+            normals(seed, keys, s0, m, s, 1, pb, zr)
+            if database:
+                for v in range(5):
+                    normals(seed, keys, s0, m, s, 2 + v, pb, zd[v])
             for j in range(m):
                 i = s0 + j
                 key = keys[i]
                 wsd = w_sd[0] if w_sd.size == 1 else w_sd[i]
                 rsd = rho_sd[0] if rho_sd.size == 1 else rho_sd[i]
-                ws[j] = truncated_normal(w[i], wsd, _W_LO, _W_HI, seed, key, s, 0) if w[i] == w[i] else w[i]
+                ws[j] = truncated_from(w[i], wsd, _W_LO, _W_HI, zw[j], seed, key, s, 0) if w[i] == w[i] else w[i]
                 code = cls[i]
                 slot = slot_of_code[code] if 0 <= code < 256 else -1
                 hi = rho_hi if slot < 0 else min(rho_hi, 0.98 * gs_cls[slot])
                 r = rho[i]
                 ok = r == r and r < hi
-                rs[j] = truncated_normal(r, rsd, rho_lo, hi, seed, key, s, 1) if ok else r
+                rs[j] = truncated_from(r, rsd, rho_lo, hi, zr[j], seed, key, s, 1) if ok else r
             soil_kernel(cls[s0:s0 + m], ws[:m], rs[:m], temp[s0:s0 + m], depth[s0:s0 + m], sargs, True, f[:, :m],
                         fb[:, :m])
             for j in range(m):
@@ -184,7 +239,7 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
                 flags[1, j] = fb[1, j]
                 flags[2, j] = fb[2, j] and math.isfinite(gf[j])
                 if database and flags[2, j] and not fb[0, j] and not fb[1, j] and f[0, j] == f[0, j]:
-                    if _draw_parameters(f, j, seed, keys[s0 + j], s) and s == 0:
+                    if _draw_parameters(f, j, zd, seed, keys[s0 + j], s) and s == 0:
                         nostd[j] = 1.0
             if with_terms:
                 fill_covariates(cov, m, slip[0], pass_number, f[9], ws, gf)
@@ -206,12 +261,11 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
                     out[k, c] = np.nan
                 out[4, c] = nostd[j] if ok0[j] else 0.0
                 continue
-            tmp = spd[j]
-            tmp.sort()
+            _percentiles(spd[j], N, ranks, vals, pct)
             out[0, c] = ngo[j] / N
-            out[1, c] = _percentile(tmp, N, 0.1)
-            out[2, c] = _percentile(tmp, N, 0.5)
-            out[3, c] = _percentile(tmp, N, 0.9)
+            out[1, c] = pct[0]
+            out[2, c] = pct[1]
+            out[3, c] = pct[2]
             out[4, c] = nostd[j]
 
 
