@@ -93,10 +93,10 @@ class Gear:
         return bool(np.all(np.isfinite(self.power_W)))
 
     def array(self, n: int | None = None) -> np.ndarray:
-        """The gear as the kernel's (len(GEAR_ROWS), 1) array, or (len(GEAR_ROWS), n) for per-cell values."""
+        """The gear as the kernel's (len(GEAR_ROWS),) array (one gear), or (len(GEAR_ROWS), n) for per-cell values."""
         from .st_kernel import GEAR_ROWS
 
         vals = [np.asarray(getattr(self, k), dtype=float) for k in GEAR_ROWS]
         if n is None or all(v.size == 1 for v in vals):
-            return np.array([[float(v.reshape(-1)[0])] for v in vals])
+            return np.array([float(v.reshape(-1)[0]) for v in vals])
         return np.ascontiguousarray(np.stack([np.broadcast_to(v.reshape(-1) if v.size > 1 else v, (n,)) for v in vals]))

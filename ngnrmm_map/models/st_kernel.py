@@ -14,7 +14,8 @@ and divisions instead of waiting on one cell's chain. No warm start crosses cell
 depends on that cell only, so outputs do not depend on chunking or scheduler.
 
 Array layout (float64 unless said): ``soil`` (9, n) rows :data:`SOIL_ROWS` (tan(phi), not phi);
-``flags`` (3, n) bool rows firm, impassable, valid; ``gear`` (len(GEAR_ROWS), 1 or n);
+``flags`` (3, n) bool rows firm, impassable, valid; ``gear`` (len(GEAR_ROWS),) one gear, or
+(len(GEAR_ROWS), n) one per cell;
 ``cov`` (len(terms.COVARIATES), n); ``out`` (len(OUTPUTS), n); ``lf`` (n,) uint8; ``aspect`` (n,) the
 upslope azimuth [rad clockwise from grid north] and ``hs`` (8, n) the ground speed in each heading of
 :data:`HEADINGS_DEG` [m/s], or both empty (no per-heading speeds).
@@ -62,8 +63,11 @@ _UNIFORM, _ROAD_WHEELS = 1.0, 2.0
 
 @jit
 def _g(gear, row, i):
-    """Gear value ``row`` for cell i (one column: the same gear for every cell)."""
-    return gear[row, 0] if gear.shape[1] == 1 else gear[row, i]
+    """Gear value ``row`` for cell i: ``gear`` 1-D is one gear for every cell (numba compiles
+    that case apart, without a per-read branch), 2-D holds a column per cell."""
+    if gear.ndim == 1:
+        return gear[row]
+    return gear[row, i]
 
 
 @jit
