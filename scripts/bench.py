@@ -193,11 +193,15 @@ def kernel_rate(folder: Path, side=1024):
     The arrays are a ``side`` x ``side`` window of the generated theatre (spatially coherent, as
     real inputs are, read in the pipeline's dtypes); slope by numpy gradient. Returns a dict:
     ``map`` the pipeline's per-chunk model call (range checks, soil lookup and wheel model in one
-    pass, float32 output stack: ``pipeline._model_block``); ``table`` the table tools' path
-    (``soil_from_database`` + ``evaluate_cells``) and its two parts ``soil`` and ``wheel``.
+    pass, float32 output stack: ``pipeline._model_block``) on the rows a three-output run
+    computes (``chunk.stack_fields``); ``all_fields`` the same call for every row of the stack;
+    ``table`` the table tools' path (``soil_from_database`` + ``evaluate_cells``) and its two
+    parts ``soil`` and ``wheel``.
     """
 
+    from ngnrmm_map.chunk import stack_fields
     from ngnrmm_map.config import ModelOptions, load_vehicle
+    from ngnrmm_map.io.outputs import output_specs
     from ngnrmm_map.models.gear import Gear
     from ngnrmm_map.models.simple_terramechanics import evaluate_cells
     from ngnrmm_map.models.soil import soil_from_database
@@ -218,14 +222,18 @@ def kernel_rate(folder: Path, side=1024):
 
     _model_block(cls[:8], w[:8], rho[:8], temp[:8], depth[:8], grade[:8], **kw)      # compile / warm up
     table_path()
-    best = {"map": np.inf, "table": np.inf, "wheel": np.inf}
+    run_fields = stack_fields(output_specs(False, "simple_terramechanics", False), False, False)
+    best = {"map": np.inf, "all_fields": np.inf, "table": np.inf, "wheel": np.inf}
     for _ in range(3):                                                     # best of three: noisy machines
         t0 = time.perf_counter()
-        _model_block(cls, w, rho, temp, depth, grade, **kw)
+        _model_block(cls, w, rho, temp, depth, grade, fields=run_fields, **kw)
         t1 = time.perf_counter()
-        wheel = table_path()
+        _model_block(cls, w, rho, temp, depth, grade, **kw)
         t2 = time.perf_counter()
-        best = {"map": min(best["map"], t1 - t0), "table": min(best["table"], t2 - t1), "wheel": min(best["wheel"], wheel)}
+        wheel = table_path()
+        t3 = time.perf_counter()
+        for k, v in (("map", t1 - t0), ("all_fields", t2 - t1), ("table", t3 - t2), ("wheel", wheel)):
+            best[k] = min(best[k], v)
     rate = {k: n / v / 1e6 for k, v in best.items()}
     rate["soil"] = n / (best["table"] - best["wheel"]) / 1e6
     return rate
@@ -239,7 +247,9 @@ def gear_and_sample_rates(folder: Path, side=512, samples=20) -> dict:
     ``wheel_kernel_mcells_per_s_per_core`` (the HMMWV-class 4x4) measured in the same minutes;
     ``stochastic_mcell_samples_per_s_per_core`` = cells x samples / (stochastic - deterministic
     time), and ``stochastic_marginal_per_sample`` = that marginal time per sample over the
-    deterministic pass's time (the issue's bound: 1.2).
+    deterministic pass's time (the issue's bound: 1.2), with a key per cell (the dearest: every
+    draw its own) and, ``..._class_keys``, with the run's default keys (the class on a raster
+    soil map).
     """
 
     from ngnrmm_map.config import ModelOptions, load_vehicle
@@ -278,12 +288,18 @@ def gear_and_sample_rates(folder: Path, side=512, samples=20) -> dict:
     det_f = lambda: map_cells(db, cls, w, rho, temp, depth, grade, g, opts, fields=det_fields)  # noqa: E731
     sto_f = lambda: map_cells(db, cls, w, rho, temp, depth, grade, g, opts, unc=unc, keys=keys,  # noqa: E731
                               w_sd=4.0, rho_sd=0.05, fields=sto_fields)
-    det_f(), sto_f()
-    det, sto = np.inf, np.inf
+    # the run's default correlation: the soil polygon, on a raster soil map its class
+    unc_c = Uncertainty(samples=samples)
+    keys_c = correlation_keys(unc_c, cls, r, c, side, 10.0)
+    sto_c = lambda: map_cells(db, cls, w, rho, temp, depth, grade, g, opts, unc=unc_c, keys=keys_c,  # noqa: E731
+                              w_sd=4.0, rho_sd=0.05, fields=sto_fields)
+    det_f(), sto_f(), sto_c()
+    det, sto, sto_cls = np.inf, np.inf, np.inf
     for _ in range(5):
-        det, sto = min(det, _timed(det_f)), min(sto, _timed(sto_f))
+        det, sto, sto_cls = min(det, _timed(det_f)), min(sto, _timed(sto_f)), min(sto_cls, _timed(sto_c))
     res["stochastic_mcell_samples_per_s_per_core"] = round(cls.size * samples / (sto - det) / 1e6, 3)
     res["stochastic_marginal_per_sample"] = round((sto - det) / samples / det, 3)
+    res["stochastic_marginal_per_sample_class_keys"] = round((sto_cls - det) / samples / det, 3)
     # 100 samples of a 2048^2 theatre on the machine's cores, from the marginal rate
     res["stochastic_2048_100_estimate_s"] = round(2048 ** 2 * 100 / (res["stochastic_mcell_samples_per_s_per_core"]
                                                                    * 1e6 * (os.cpu_count() or 1)), 1)
@@ -382,6 +398,7 @@ def main(argv=None):
     res.update(startup_times(Path(a.workdir)))
     rate = kernel_rate(work)
     res["kernel_mcells_per_s_per_core"] = round(rate["map"], 3)
+    res["kernel_all_fields_mcells_per_s_per_core"] = round(rate["all_fields"], 3)
     res["table_path_mcells_per_s"] = round(rate["table"], 3)
     res["wheel_kernel_only_mcells_per_s"] = round(rate["wheel"], 3)
     res["soil_lookup_only_mcells_per_s"] = round(rate["soil"], 3)

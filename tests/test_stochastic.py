@@ -73,6 +73,12 @@ def test_block_draws_are_the_scalar_draws_bit_for_bit():
     ref = np.array([normal(11, int(k), 4, 3) for k in keys])
     assert np.array_equal(z, ref)
     assert ((p < 0.02425) | (p > 1 - 0.02425)).sum() > 500
+    # runs of one key (correlation by class or polygon): one deviate per run, the same bits
+    runs = np.repeat(np.arange(400, dtype=np.uint64), 50)
+    pr, zr = np.empty(runs.size), np.empty(runs.size)
+    for s0 in range(0, runs.size, 256):
+        normals(11, runs, s0, min(256, runs.size - s0), 4, 3, pr[s0:], zr[s0:])
+    assert np.array_equal(zr, [normal(11, int(k), 4, 3) for k in runs])
     for mean, sd, lo, hi in ((1.0, 4.0, 0.1, 1e9), (0.0, 1.0, 2.5, 3.0), (5.0, 0.5, -1.0, 9.0), (0.0, 1.0, 40.0, 41.0),
                              (2.0, 0.0, 0.0, 1.0)):
         got = [truncated_from(mean, sd, lo, hi, z[j], 11, int(keys[j]), 4, 3) for j in range(0, 20000, 97)]

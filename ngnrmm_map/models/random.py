@@ -101,10 +101,31 @@ def normal(seed, key, sample, var):
 
 @jit
 def normals(seed, keys, s0, m, sample, var, p, z):
-    """z[j] = :func:`normal` (seed, keys[s0 + j], sample, var) for j < m, the same bits, in two
-    passes: the uniforms and the central rational function for every cell (branch-free, so the
-    loop runs in SIMD lanes), then the two tails' log and sqrt for the ~5 % of cells in them.
-    ``p`` is scratch of at least m."""
+    """z[j] = :func:`normal` (seed, keys[s0 + j], sample, var) for j < m, the same bits.
+
+    Where keys repeat along the cells (a correlation by polygon, class or tile: runs of one
+    key), each run's deviate is computed once and copied. Otherwise two passes: the uniforms
+    and the central rational function for every cell (branch-free, so the loop runs in SIMD
+    lanes), then the two tails' log and sqrt for the ~5 % of cells in them. ``p`` is scratch
+    of at least m (it receives the uniforms).
+    """
+    if m <= 0:
+        return
+    changes = 0
+    for j in range(1, m):
+        changes += keys[s0 + j] != keys[s0 + j - 1]
+    if 8 * changes < m:
+        k = keys[s0]
+        u = uniform(seed, k, sample, var)
+        x = normal_quantile(u)
+        for j in range(m):
+            if keys[s0 + j] != k:
+                k = keys[s0 + j]
+                u = uniform(seed, k, sample, var)
+                x = normal_quantile(u)
+            p[j] = u
+            z[j] = x
+        return
     for j in range(m):
         u = uniform(seed, keys[s0 + j], sample, var)
         p[j] = u
