@@ -22,7 +22,7 @@ from ..soil.kernel import soil_args, soil_kernel
 from .gear import Gear
 from .soil import SoilCells
 from ..codes import HEADINGS_DEG
-from .st_kernel import OUTPUTS, st_cells
+from .st_kernel import OUTPUTS, st_cells, st_cells_with, st_scratch
 from .stochastic import ROWS as STOCHASTIC_ROWS
 from .stochastic import Uncertainty, sample_pass
 from .terms import COVARIATES, NO_TERMS, Terms, compile_terms, correct_outputs, covariate_rows, fill_covariates
@@ -190,6 +190,7 @@ def _map_pass(cls, w, rho, temp, depth, grade, aspect, sargs, gear, slip, has_po
     hs = np.empty((8, B if headings else 0))
     with_terms = codes.size > 0
     cov = np.full((7, B if with_terms else 0), np.nan)
+    scratch = st_scratch()
     for k in range(4):
         extents[k, 0] = np.inf
         extents[k, 1] = -np.inf
@@ -215,8 +216,8 @@ def _map_pass(cls, w, rho, temp, depth, grade, aspect, sargs, gear, slip, has_po
             flags[2, j] = out_b[2, j] and math.isfinite(gf[j])
         if with_terms:
             fill_covariates(cov, m, slip[0], pass_number, out_f[9], wf, gf)
-        st_cells(out_f[:9, :m], flags[:, :m], gf[:m], slip, gear, has_power, codes, params, cov[:, :m],
-                 ftab, gtab, out[:, :m], lf[:m], af[:m], hs[:, :m])
+        st_cells_with(scratch, out_f[:9, :m], flags[:, :m], gf[:m], slip, gear, has_power, codes, params, cov[:, :m],
+                      ftab, gtab, out[:, :m], lf[:m], af[:m], hs[:, :m])
         for q in range(rows.shape[0]):
             _emit(rows[q, 0], rows[q, 1], s0, m, out, lf, gf, out_f, out_b, flags, hs, stack)
 

@@ -144,6 +144,16 @@ def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st
 
 
 @jit
+def st_scratch():
+    """The cell's per-block scratch (:func:`st_cells_with`): a caller that evaluates many
+    blocks makes it once."""
+    B = BLOCK
+    return (np.zeros(B), np.zeros(B, np.bool_), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B, np.int64),
+            np.zeros(B, np.bool_), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B), np.full(10, np.nan),
+            np.empty((5, B)), np.empty((5, 0)))
+
+
+@jit
 def st_cells(soil, flags, grade, slip, gear, has_power, codes, params, cov, ftab, gtab, out, lf, aspect, hs):
     """Evaluate the ST model on cells 0..n-1 (layout in the module docstring).
 
@@ -157,23 +167,22 @@ def st_cells(soil, flags, grade, slip, gear, has_power, codes, params, cov, ftab
     heading's speed (:func:`~ngnrmm_map.physics.mobility.heading_speed`) at the grade
     G cos(aspect - heading): 0 where NOGO in that heading, NaN where the cell is invalid.
     """
+    st_cells_with(st_scratch(), soil, flags, grade, slip, gear, has_power, codes, params, cov, ftab, gtab, out, lf,
+                  aspect, hs)
+
+
+@jit
+def st_cells_with(scratch, soil, flags, grade, slip, gear, has_power, codes, params, cov, ftab, gtab, out, lf, aspect,
+                  hs):
+    """:func:`st_cells` with the scratch of :func:`st_scratch` (the same results whatever it
+    held: every value is written before it is read; the cached gear constants are checked
+    against the gear)."""
     n = grade.size
     nan = np.nan
     B = BLOCK
-    zb = np.zeros(B)
-    bb = np.zeros(B, np.bool_)
-    ub = np.zeros(B)
-    qb = np.zeros(B)
-    sb = np.zeros(B)
-    st = np.zeros(B, np.int64)
-    okb = np.zeros(B, np.bool_)
-    Ab = np.zeros(B)
-    KLb = np.zeros(B)
-    mdb = np.zeros(B)
-    msb = np.zeros(B)
-    consts = np.full(10, np.nan)
+    zb, bb, ub, qb, sb, st, okb, Ab, KLb, mdb, msb, consts, mods_b, no_mods = scratch
     with_terms = codes.size > 0
-    mods = np.empty((5, B if with_terms else 0))
+    mods = mods_b if with_terms else no_mods
     for s0 in range(0, n, B):
         mb = min(B, n - s0)
         if with_terms:

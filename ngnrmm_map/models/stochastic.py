@@ -36,7 +36,7 @@ import numpy as np
 from ..physics._law import jit
 from ..soil.kernel import SD_ROWS, SOIL_ROWS, soil_kernel
 from .random import normals, truncated_from
-from .st_kernel import st_cells
+from .st_kernel import st_cells_with, st_scratch
 from .terms import fill_covariates
 
 #: stack rows a stochastic map adds, in order
@@ -207,6 +207,7 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     no_headings = np.empty((8, 0))
     with_terms = codes.size > 0
     cov = np.full((7, B if with_terms else 0), np.nan)
+    scratch = st_scratch()
     slot_of_code, gs_cls = sargs[1], sargs[6]
     for s0 in range(0, n, B):
         m = min(B, n - s0)
@@ -244,8 +245,8 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             if with_terms:
                 fill_covariates(cov, m, slip[0], pass_number, f[9], ws, gf)
             gb = gear if gear.ndim == 1 else gear[:, s0:s0 + m]           # per-cell gear: the block's columns
-            st_cells(f[:9, :m], flags[:, :m], gf[:m], slip, gb, has_power, codes, params, cov[:, :m], ftab, gtab,
-                     res[:, :m], lf[:m], no_aspect, no_headings)
+            st_cells_with(scratch, f[:9, :m], flags[:, :m], gf[:m], slip, gb, has_power, codes, params, cov[:, :m], ftab,
+                          gtab, res[:, :m], lf[:m], no_aspect, no_headings)
             for j in range(m):
                 if s == 0:
                     ok0[j] = flags[2, j]
