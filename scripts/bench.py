@@ -249,7 +249,8 @@ def gear_and_sample_rates(folder: Path, side=512, samples=20) -> dict:
     time), and ``stochastic_marginal_per_sample`` = that marginal time per sample over the
     deterministic pass's time (the issue's bound: 1.2), with a key per cell (the dearest: every
     draw its own) and, ``..._class_keys``, with the run's default keys (the class on a raster
-    soil map).
+    soil map); its parts: ``..._no_draws`` (nothing drawn: the sample machinery) and
+    ``..._state_only`` (moisture and density drawn, no database spread).
     """
 
     from ngnrmm_map.config import ModelOptions, load_vehicle
@@ -293,13 +294,23 @@ def gear_and_sample_rates(folder: Path, side=512, samples=20) -> dict:
     keys_c = correlation_keys(unc_c, cls, r, c, side, 10.0)
     sto_c = lambda: map_cells(db, cls, w, rho, temp, depth, grade, g, opts, unc=unc_c, keys=keys_c,  # noqa: E731
                               w_sd=4.0, rho_sd=0.05, fields=sto_fields)
-    det_f(), sto_f(), sto_c()
-    det, sto, sto_cls = np.inf, np.inf, np.inf
+    # the parts: nothing drawn (the sample machinery), the soil state only (no database spread)
+    unc_0 = Uncertainty(samples=samples, correlation="cell", database=False)
+    none_f = lambda: map_cells(db, cls, w, rho, temp, depth, grade, g, opts, unc=unc_0, keys=keys,  # noqa: E731
+                               w_sd=0.0, rho_sd=0.0, fields=sto_fields)
+    state_f = lambda: map_cells(db, cls, w, rho, temp, depth, grade, g, opts, unc=unc_0, keys=keys,  # noqa: E731
+                                w_sd=4.0, rho_sd=0.05, fields=sto_fields)
+    fs = {"det": det_f, "cell": sto_f, "class": sto_c, "none": none_f, "state": state_f}
+    for f in fs.values():
+        f()
+    t = {k: np.inf for k in fs}
     for _ in range(5):
-        det, sto, sto_cls = min(det, _timed(det_f)), min(sto, _timed(sto_f)), min(sto_cls, _timed(sto_c))
-    res["stochastic_mcell_samples_per_s_per_core"] = round(cls.size * samples / (sto - det) / 1e6, 3)
-    res["stochastic_marginal_per_sample"] = round((sto - det) / samples / det, 3)
-    res["stochastic_marginal_per_sample_class_keys"] = round((sto_cls - det) / samples / det, 3)
+        for k, f in fs.items():
+            t[k] = min(t[k], _timed(f))
+    det = t["det"]
+    res["stochastic_mcell_samples_per_s_per_core"] = round(cls.size * samples / (t["cell"] - det) / 1e6, 3)
+    for name, k in (("", "cell"), ("_class_keys", "class"), ("_no_draws", "none"), ("_state_only", "state")):
+        res[f"stochastic_marginal_per_sample{name}"] = round((t[k] - det) / samples / det, 3)
     # 100 samples of a 2048^2 theatre on the machine's cores, from the marginal rate
     res["stochastic_2048_100_estimate_s"] = round(2048 ** 2 * 100 / (res["stochastic_mcell_samples_per_s_per_core"]
                                                                    * 1e6 * (os.cpu_count() or 1)), 1)
