@@ -84,6 +84,34 @@ def test_soil_kernel_equals_reference(opts):
         np.testing.assert_array_equal(np.asarray(getattr(fast, k)), np.asarray(getattr(ref, k)), err_msg=k)
 
 
+def test_soil_kernel_row_tables_give_the_computed_bits():
+    # the packed rows carry tan(phi) and z_ref^n of each row; a cell whose interpolated value is a
+    # row's reads them instead of calling tan and exp. With those columns blanked (NaN) every
+    # value is computed: the outputs must be the same bits, and the tables must have been read
+    from ngnrmm_map.config import ModelOptions
+    from ngnrmm_map.soil.kernel import soil_args, soil_kernel
+    rng = np.random.default_rng(5)
+    n = 20000
+    cls = rng.choice(list(range(0, 16)) + [20, 21, 30], n).astype(np.uint8)
+    w, rho = rng.uniform(0, 60, n), rng.uniform(0.8, 1.9, n)
+    temp, depth = rng.uniform(-2, 10, n), rng.uniform(0.05, 2.0, n)
+    sargs = soil_args(DB, 0.22, 0.3, ModelOptions())
+    blank = sargs[0].copy()
+    blank[:, 27:31] = np.nan
+    wrong = sargs[0].copy()                  # finite but wrong tables: the outputs that read them move
+    wrong[:, 27:31] *= 1.5
+    outs = []
+    for a in (sargs, (blank,) + tuple(sargs[1:]), (wrong,) + tuple(sargs[1:])):
+        f, b = np.empty((15, n)), np.empty((4, n), np.bool_)
+        soil_kernel(cls, w, rho, temp, depth, a, True, f, b)
+        outs.append((f, b))
+    assert np.array_equal(outs[0][0], outs[1][0], equal_nan=True)
+    assert np.array_equal(outs[0][1], outs[1][1])
+    soil = np.isfinite(outs[0][0][0])
+    for row in (2, 6):                       # k2 reads z_ref^n2, the tan(phi) row reads the tangents
+        assert (outs[2][0][row][soil] != outs[0][0][row][soil]).mean() > 0.1
+
+
 @pytest.mark.parametrize("vname,opts", [
     ("light_utility_4x4", {}), ("wheeled_8x8", {"pressure_sinkage": "bernstein"}),
     ("hmmwv_m1097", {"frozen_below_c": 2.0, "non_soil": {"urban": "nogo"},

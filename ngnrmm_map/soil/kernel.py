@@ -26,9 +26,10 @@ _S, _N, _CSS, _PHISS, _KSS, _CRS, _PHIRS, _KRS, _N2, _PMAX, _KC, _KPHI, _KC2, _K
 _PKC, _PKPHI, _PKC2, _PKPHI2 = range(14, 18)     # k * z_ref^n of each modulus (pressure at z_ref)
 # standard deviations (NaN where the database row has none)
 _SD_N, _SD_KC, _SD_KPHI, _SD_CSS, _SD_PHISS, _SD_KSS, _SD_CRS, _SD_PHIRS, _SD_KRS = range(18, 27)
-# tan of each row's friction angles (the kernel's own tan, so a cell on a row gets the same bits)
-_TPHISS, _TPHIRS = 27, 28
-_NCOL = 29
+# tan of each row's friction angles and z_ref^n of its exponents (the kernel's own functions, so a
+# cell whose interpolated value is a row's gets the same bits from the table)
+_TPHISS, _TPHIRS, _ZN1, _ZN2 = 27, 28, 29, 30
+_NCOL = 31
 #: rows of the soil kernel's output: the wheel's soil, the saturation, and (on request) the
 #: standard deviations n_sd, k1_sd [Pa/m^n at the gear's width], c_sd [Pa], phi_sd [deg], K_sd [m]
 SOIL_ROWS = 10
@@ -53,7 +54,7 @@ def tables(db):
     for col, key in ((_SD_N, "n"), (_SD_KC, "kc"), (_SD_KPHI, "kphi"), (_SD_CSS, "c_ss"), (_SD_PHISS, "phi_ss"),
                      (_SD_KSS, "K_ss"), (_SD_CRS, "c_rs"), (_SD_PHIRS, "phi_rs"), (_SD_KRS, "K_rs")):
         rows[:, col] = db._std[key]
-    _row_tangents(rows)
+    _row_functions(rows, Z_REF_M)
     # slot (0..14) per raster code, per-class start / count / S range / Gs
     slot_of_code = np.full(256, -1, np.int64)
     for i, name in enumerate(USCS_CLASSES):
@@ -69,11 +70,28 @@ def tables(db):
 
 
 @jit
-def _row_tangents(rows):
-    """tan(phi_ss), tan(phi_rs) of every row, as :func:`soil_kernel` computes them."""
+def _row_functions(rows, zref):
+    """tan(phi_ss), tan(phi_rs), z_ref^n and z_ref^n2 of every row, as :func:`soil_kernel`
+    computes them (``zref`` the kernel's z_ref)."""
+    lnzref = math.log(zref)
     for j in range(rows.shape[0]):
         rows[j, _TPHISS] = math.tan(math.radians(rows[j, _PHISS]))
         rows[j, _TPHIRS] = math.tan(math.radians(rows[j, _PHIRS]))
+        rows[j, _ZN1] = math.exp(rows[j, _N] * lnzref)
+        rows[j, _ZN2] = math.exp(rows[j, _N2] * lnzref)
+
+
+@jit
+def _from_row(rows, j, j1, v, col, fcol):
+    """Column ``fcol`` (a function of column ``col``) of row j or j1 where v is exactly that
+    row's value of ``col``, else NaN. Between two rows of equal value (n2 in every class of the
+    sample database, phi_rs in four) the interpolation often returns the value itself, and the
+    table then replaces an exp or a tan with the same bits."""
+    if v == rows[j, col]:
+        return rows[j, fcol]
+    if v == rows[j1, col]:
+        return rows[j1, fcol]
+    return np.nan
 
 
 @jit
@@ -126,8 +144,14 @@ def soil_kernel(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b):
         j, j1, t = bracket(rows, start[slot], count[slot], lo, hi, s)
         n1 = _lin(rows, j, j1, t, 1)
         n2 = _lin(rows, j, j1, t, 8)
-        zn1 = math.exp(n1 * lnzref) if 0.0 < t < 1.0 else 1.0
-        zn2 = math.exp(n2 * lnzref) if 0.0 < t < 1.0 else 1.0
+        zn1 = zn2 = 1.0
+        if 0.0 < t < 1.0:
+            zn1 = _from_row(rows, j, j1, n1, _N, _ZN1)
+            if zn1 != zn1:
+                zn1 = math.exp(n1 * lnzref)
+            zn2 = _from_row(rows, j, j1, n2, _N2, _ZN2)
+            if zn2 != zn2:
+                zn2 = math.exp(n2 * lnzref)
         kc = _mod(rows, j, j1, t, 10, 14, zn1)
         kphi = _mod(rows, j, j1, t, 11, 15, zn1)
         kc2 = _mod(rows, j, j1, t, 12, 16, zn2)
@@ -146,12 +170,12 @@ def soil_kernel(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b):
         if two and math.isfinite(di):
             d_eff = max(di, 0.0)
         c_ss, c_rs = _lin(rows, j, j1, t, 2), _lin(rows, j, j1, t, 5)
-        if t == 0.0 or t == 1.0:                  # on a row (the class's ends): its tangents
-            jr = j if t == 0.0 else j1
-            tp = _mix(f, rows[jr, _TPHISS], rows[jr, _TPHIRS])
-        else:
-            tp = _mix(f, math.tan(math.radians(_lin(rows, j, j1, t, 3))),
-                      math.tan(math.radians(_lin(rows, j, j1, t, 6))))
+        # tan(phi): the row's where the angle is a row's (always at the class's ends), else computed
+        p_ss, p_rs = _lin(rows, j, j1, t, _PHISS), _lin(rows, j, j1, t, _PHIRS)
+        t_ss = _from_row(rows, j, j1, p_ss, _PHISS, _TPHISS)
+        t_rs = _from_row(rows, j, j1, p_rs, _PHIRS, _TPHIRS)
+        tp = _mix(f, t_ss if t_ss == t_ss else math.tan(math.radians(p_ss)),
+                  t_rs if t_rs == t_rs else math.tan(math.radians(p_rs)))
         out_f[0, i] = k1
         out_f[1, i] = n1
         out_f[2, i] = k2
