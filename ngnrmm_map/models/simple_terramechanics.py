@@ -216,7 +216,7 @@ def _map_pass(cls, w, rho, temp, depth, grade, aspect, sargs, gear, slip, has_po
             flags[2, j] = out_b[2, j] and math.isfinite(gf[j])
         if with_terms:
             fill_covariates(cov, m, slip[0], pass_number, out_f[9], wf, gf)
-        st_cells_with(scratch, out_f[:9, :m], flags[:, :m], gf[:m], slip, gear, has_power, codes, params, cov[:, :m],
+        st_cells_with(scratch, out_f[:9], flags[:, :m], gf[:m], slip, gear, has_power, codes, params, cov[:, :m],
                       ftab, gtab, out[:, :m], lf[:m], af[:m], hs[:, :m])
         for q in range(rows.shape[0]):
             _emit(rows[q, 0], rows[q, 1], s0, m, out, lf, gf, out_f, out_b, flags, hs, stack)

@@ -13,7 +13,7 @@ slips, speeds and GO: within a pass the cells are independent, so the CPU overla
 and divisions instead of waiting on one cell's chain. No warm start crosses cells: a cell's result
 depends on that cell only, so outputs do not depend on chunking or scheduler.
 
-Array layout (float64 unless said): ``soil`` (9, n) rows :data:`SOIL_ROWS` (tan(phi), not phi);
+Array layout (float64 unless said): ``soil`` (9, n or more columns: cells 0..n-1) rows :data:`SOIL_ROWS` (tan(phi), not phi);
 ``flags`` (3, n) bool rows firm, impassable, valid; ``gear`` (len(GEAR_ROWS),) one gear, or
 (len(GEAR_ROWS), n) one per cell;
 ``cov`` (len(terms.COVARIATES), n); ``out`` (len(OUTPUTS), n); ``lf`` (n,) uint8; ``aspect`` (n,) the

@@ -245,7 +245,7 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             if with_terms:
                 fill_covariates(cov, m, slip[0], pass_number, f[9], ws, gf)
             gb = gear if gear.ndim == 1 else gear[:, s0:s0 + m]           # per-cell gear: the block's columns
-            st_cells_with(scratch, f[:9, :m], flags[:, :m], gf[:m], slip, gb, has_power, codes, params, cov[:, :m], ftab,
+            st_cells_with(scratch, f[:9], flags[:, :m], gf[:m], slip, gb, has_power, codes, params, cov[:, :m], ftab,
                           gtab, res[:, :m], lf[:m], no_aspect, no_headings)
             for j in range(m):
                 if s == 0:
