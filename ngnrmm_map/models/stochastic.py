@@ -197,6 +197,10 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     zw = np.empty(B)
     zr = np.empty(B)
     zd = np.empty((5, B if database else 0))
+    wsd_b = np.empty(B)
+    rsd_b = np.empty(B)
+    hi_b = np.empty(B)
+    draw_b = np.zeros(B, np.bool_)
     ranks = _percentile_ranks(N)
     vals = np.empty(ranks.size)
     pct = np.empty(_QS.size)
@@ -211,10 +215,19 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     slot_of_code, gs_cls = sargs[1], sargs[6]
     for s0 in range(0, n, B):
         m = min(B, n - s0)
-        for j in range(m):
-            gf[j] = grade[s0 + j]
+        for j in range(m):                  # what the samples share: the sds and the density's bound
+            i = s0 + j
+            gf[j] = grade[i]
             ngo[j] = 0.0
             nostd[j] = 0.0
+            wsd_b[j] = w_sd[0] if w_sd.size == 1 else w_sd[i]
+            rsd_b[j] = rho_sd[0] if rho_sd.size == 1 else rho_sd[i]
+            code = cls[i]
+            slot = slot_of_code[code] if 0 <= code < 256 else -1
+            hi = rho_hi if slot < 0 else min(rho_hi, 0.98 * gs_cls[slot])
+            hi_b[j] = hi
+            r = rho[i]
+            draw_b[j] = r == r and r < hi
         for s in range(N):
             normals(seed, keys, s0, m, s, 0, pb, zw)
             normals(seed, keys, s0, m, s, 1, pb, zr)
@@ -224,15 +237,9 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             for j in range(m):
                 i = s0 + j
                 key = keys[i]
-                wsd = w_sd[0] if w_sd.size == 1 else w_sd[i]
-                rsd = rho_sd[0] if rho_sd.size == 1 else rho_sd[i]
-                ws[j] = truncated_from(w[i], wsd, _W_LO, _W_HI, zw[j], seed, key, s, 0) if w[i] == w[i] else w[i]
-                code = cls[i]
-                slot = slot_of_code[code] if 0 <= code < 256 else -1
-                hi = rho_hi if slot < 0 else min(rho_hi, 0.98 * gs_cls[slot])
+                ws[j] = truncated_from(w[i], wsd_b[j], _W_LO, _W_HI, zw[j], seed, key, s, 0) if w[i] == w[i] else w[i]
                 r = rho[i]
-                ok = r == r and r < hi
-                rs[j] = truncated_from(r, rsd, rho_lo, hi, zr[j], seed, key, s, 1) if ok else r
+                rs[j] = truncated_from(r, rsd_b[j], rho_lo, hi_b[j], zr[j], seed, key, s, 1) if draw_b[j] else r
             soil_kernel(cls[s0:s0 + m], ws[:m], rs[:m], temp[s0:s0 + m], depth[s0:s0 + m], sargs, True, f[:, :m],
                         fb[:, :m])
             for j in range(m):
