@@ -88,7 +88,7 @@ def test_block_draws_are_the_scalar_draws_bit_for_bit():
 
 @pytest.mark.parametrize("m", [1, 2, 3, 7, 100, 256, 257, 400])
 def test_percentiles_are_the_sorted_samples_interpolation(m):
-    # counting ranks (m <= 256) and the sort beyond give the same bits as interpolating the
+    # sorting by counted ranks (m <= 256) and the sort beyond give the same bits as interpolating the
     # sorted samples, v[lo] + (h - lo)(v[lo + 1] - v[lo]), h = (m - 1) q, with ties (zeros for
     # NOGO samples, repeated speeds) and distinct values; numpy's default percentile to 1e-12
     # (numpy interpolates from the upper neighbour above the midpoint)
@@ -103,7 +103,7 @@ def test_percentiles_are_the_sorted_samples_interpolation(m):
             want.append(srt[-1] if lo >= m - 1 else srt[lo] + (h - lo) * (srt[lo + 1] - srt[lo]))
         res = np.empty(3)
         ranks = _percentile_ranks(m)
-        _percentiles(v.copy(), m, ranks, np.empty(ranks.size), res)
+        _percentiles(v.copy(), m, ranks, np.empty(m), res)
         assert res.tolist() == want
         np.testing.assert_allclose(res, np.percentile(v, [10, 50, 90]), rtol=1e-12)
 

@@ -122,40 +122,39 @@ def _draw_parameters(f, j, z, seed, key, s):
 
 #: the percentiles a stochastic map reports
 _QS = np.array([0.1, 0.5, 0.9])
-#: up to this many samples the order statistics are found by counting (m^2 compares in SIMD
-#: lanes: 11-15 ns per sample at 100 against a sort's 24-27); beyond, by a sort
+#: up to this many samples they are sorted by counting ranks (m^2 compares in SIMD lanes: 4.5 ns a
+#: sample at 20 samples and 10.4 at 100, against numba's sort's ~18 and 24-27); beyond, by a sort
 _RANK_MAX = 256
 
 
 @jit
-def _order_statistics(v, m, ranks, vals):
-    """vals[t] = the ranks[t]-th smallest of v[:m] (0-based, ties in index order, as a stable
-    sort puts them): each value's rank is the count of values before it in that order."""
+def _rank_sort(v, m, srt):
+    """srt[:m] = v[:m] in ascending order: each value goes to its rank, the count of the values
+    before it in (value, index) order (ties in index order, as a stable sort puts them)."""
     for i in range(m):
         x = v[i]
         c = 0
         for k in range(m):
             y = v[k]
             c += (y < x) | ((y == x) & (k < i))
-        for t in range(ranks.size):
-            if ranks[t] == c:
-                vals[t] = x
+        srt[c] = x
 
 
 @jit
-def _percentiles(v, m, ranks, vals, res):
+def _percentiles(v, m, ranks, srt, res):
     """numpy's default percentiles (linear between order statistics) :data:`_QS` of v[:m] into
-    ``res``; ``ranks`` from :func:`_percentile_ranks` (v may be reordered)."""
+    ``res``; ``ranks`` from :func:`_percentile_ranks`, ``srt`` scratch of at least m (v may be
+    reordered)."""
     if m <= _RANK_MAX:
-        _order_statistics(v, m, ranks, vals)
+        _rank_sort(v, m, srt)
+        o = srt
     else:
         v[:m].sort()
-        for t in range(ranks.size):
-            vals[t] = v[ranks[t]]
+        o = v
     for q in range(_QS.size):
         h = (m - 1) * _QS[q]
         lo = int(math.floor(h))
-        a, b = vals[2 * q], vals[2 * q + 1]
+        a, b = o[ranks[2 * q]], o[ranks[2 * q + 1]]
         res[q] = b if lo >= m - 1 else a + (h - lo) * (b - a)
 
 
@@ -202,7 +201,7 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     hi_b = np.empty(B)
     draw_b = np.zeros(B, np.bool_)
     ranks = _percentile_ranks(N)
-    vals = np.empty(ranks.size)
+    srt = np.empty(N)
     pct = np.empty(_QS.size)
     ngo = np.zeros(B)
     ok0 = np.zeros(B, np.bool_)
@@ -269,7 +268,7 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
                     out[k, c] = np.nan
                 out[4, c] = nostd[j] if ok0[j] else 0.0
                 continue
-            _percentiles(spd[j], N, ranks, vals, pct)
+            _percentiles(spd[j], N, ranks, srt, pct)
             out[0, c] = ngo[j] / N
             out[1, c] = pct[0]
             out[2, c] = pct[1]
