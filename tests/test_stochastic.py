@@ -18,7 +18,8 @@ from ngnrmm_map.cli.main import cli
 from ngnrmm_map.codes import CLASS_INDEX
 from ngnrmm_map.config import ModelOptions, load_run, load_vehicle
 from ngnrmm_map.models.gear import Gear
-from ngnrmm_map.models.random import normal, normal_quantile, normals, truncated_from, truncated_normal, uniform
+from ngnrmm_map.models.random import key_runs, normal, normal_quantile, normals, truncated_from, truncated_normal, \
+    uniform
 from ngnrmm_map.models.simple_terramechanics import MAP_FIELDS, STOCHASTIC_ROW, map_cells
 from ngnrmm_map.models.stochastic import Uncertainty, _percentile_ranks, _percentiles, correlation_keys
 from ngnrmm_map.pipeline import run_pipeline
@@ -69,7 +70,8 @@ def test_block_draws_are_the_scalar_draws_bit_for_bit():
     # that reject some, most or all of the first draws
     keys = np.arange(20000, dtype=np.uint64) * np.uint64(7919)
     p, z = np.empty(keys.size), np.empty(keys.size)
-    normals(11, keys, 0, keys.size, 4, 3, p, z)
+    assert not key_runs(keys, 0, keys.size)
+    normals(11, keys, 0, keys.size, 4, 3, False, p, z)
     ref = np.array([normal(11, int(k), 4, 3) for k in keys])
     assert np.array_equal(z, ref)
     assert ((p < 0.02425) | (p > 1 - 0.02425)).sum() > 500
@@ -77,7 +79,9 @@ def test_block_draws_are_the_scalar_draws_bit_for_bit():
     runs = np.repeat(np.arange(400, dtype=np.uint64), 50)
     pr, zr = np.empty(runs.size), np.empty(runs.size)
     for s0 in range(0, runs.size, 256):
-        normals(11, runs, s0, min(256, runs.size - s0), 4, 3, pr[s0:], zr[s0:])
+        m = min(256, runs.size - s0)
+        assert key_runs(runs, s0, m)
+        normals(11, runs, s0, m, 4, 3, True, pr[s0:], zr[s0:])
     assert np.array_equal(zr, [normal(11, int(k), 4, 3) for k in runs])
     for mean, sd, lo, hi in ((1.0, 4.0, 0.1, 1e9), (0.0, 1.0, 2.5, 3.0), (5.0, 0.5, -1.0, 9.0), (0.0, 1.0, 40.0, 41.0),
                              (2.0, 0.0, 0.0, 1.0)):

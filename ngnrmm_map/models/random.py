@@ -100,30 +100,34 @@ def normal(seed, key, sample, var):
 
 
 @jit
-def normals(seed, keys, s0, m, sample, var, p, z):
-    """z[j] = :func:`normal` (seed, keys[s0 + j], sample, var) for j < m, the same bits.
-
-    Where keys repeat along the cells (a correlation by polygon, class or tile: runs of one
-    key), each run's deviate is computed once and copied. Otherwise two passes: the uniforms
-    and the central rational function for every cell (branch-free, so the loop runs in SIMD
-    lanes), then the two tails' log and sqrt for the ~5 % of cells in them. ``p`` is scratch
-    of at least m (it receives the uniforms).
-    """
-    if m <= 0:
-        return
+def key_runs(keys, s0, m):
+    """True where keys[s0:s0 + m] come in runs of one key (a correlation by polygon, class or
+    tile): fewer than one change of key in eight cells. The same for every sample and variable,
+    so a caller finds it once per block for :func:`normals`."""
     changes = 0
     for j in range(1, m):
         changes += keys[s0 + j] != keys[s0 + j - 1]
-    if 8 * changes < m:
+    return 8 * changes < m
+
+
+@jit
+def normals(seed, keys, s0, m, sample, var, runs, p, z):
+    """z[j] = :func:`normal` (seed, keys[s0 + j], sample, var) for j < m, the same bits.
+
+    With ``runs`` (:func:`key_runs`), each run of one key gets its deviate computed once.
+    Otherwise two passes: the uniforms and the central rational function for every cell
+    (branch-free, so the loop runs in SIMD lanes), then the two tails' log and sqrt for the
+    ~5 % of cells in them. ``p`` is scratch of at least m.
+    """
+    if m <= 0:
+        return
+    if runs:
         k = keys[s0]
-        u = uniform(seed, k, sample, var)
-        x = normal_quantile(u)
+        x = normal(seed, k, sample, var)
         for j in range(m):
             if keys[s0 + j] != k:
                 k = keys[s0 + j]
-                u = uniform(seed, k, sample, var)
-                x = normal_quantile(u)
-            p[j] = u
+                x = normal(seed, k, sample, var)
             z[j] = x
         return
     for j in range(m):

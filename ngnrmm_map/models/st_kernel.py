@@ -13,9 +13,9 @@ slips, speeds and GO: within a pass the cells are independent, so the CPU overla
 and divisions instead of waiting on one cell's chain. No warm start crosses cells: a cell's result
 depends on that cell only, so outputs do not depend on chunking or scheduler.
 
-Array layout (float64 unless said): ``soil`` (9, n or more columns: cells 0..n-1) rows :data:`SOIL_ROWS` (tan(phi), not phi);
-``flags`` (3, n) bool rows firm, impassable, valid; ``gear`` (len(GEAR_ROWS),) one gear, or
-(len(GEAR_ROWS), n) one per cell;
+Array layout (float64 unless said): ``soil`` (9, n or more columns: cells 0..n-1) rows
+:data:`SOIL_ROWS` (tan(phi), not phi); ``flags`` (3, n) bool rows firm, impassable, valid;
+``gear`` (len(GEAR_ROWS),) one gear, or (len(GEAR_ROWS), n) one per cell;
 ``cov`` (len(terms.COVARIATES), n); ``out`` (len(OUTPUTS), n); ``lf`` (n,) uint8; ``aspect`` (n,) the
 upslope azimuth [rad clockwise from grid north] and ``hs`` (8, n) the ground speed in each heading of
 :data:`HEADINGS_DEG` [m/s], or both empty (no per-heading speeds).
@@ -160,7 +160,7 @@ def st_cells(soil, flags, grade, slip, gear, has_power, codes, params, cov, ftab
     ``grade`` is tan(theta) of the steepest slope, ``slip`` the slip (size 1 or n) at which
     traction, drawbar pull and dp are reported; ``codes``/``params``/``cov`` the compiled
     extension terms and their covariates (:mod:`ngnrmm_map.models.terms`); ``ftab`` the gear's
-    :func:`~ngnrmm_map.physics.solvers.sinkage_table` when the gear is one (a single column),
+    :func:`~ngnrmm_map.physics.solvers.sinkage_table` when the gear has one radius and deflection,
     else empty; ``gtab`` :data:`~ngnrmm_map.physics.solvers.G_TABLE`. Invalid cells get NaN
     (0 for the two flags) and limiting factor 255; without a powertrain (``has_power`` False)
     speeds, power-limited slope and GO are NaN and the limiting factor 0. With ``hs`` (8, n), each

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..physics._law import jit
 from ..soil.kernel import SD_ROWS, SOIL_ROWS, soil_kernel
-from .random import normals, truncated_from
+from .random import key_runs, normals, truncated_from
 from .st_kernel import st_cells_with, st_scratch
 from .terms import fill_covariates
 
@@ -164,8 +164,8 @@ def _percentile_ranks(m):
     floor(h) and the one above it (the last where h is m - 1), h = (m - 1) q."""
     ranks = np.empty(2 * _QS.size, np.int64)
     for q in range(_QS.size):
-        lo = int(math.floor((m - 1) * _QS[q]))
-        ranks[2 * q] = min(lo, m - 1)
+        lo = int(math.floor((m - 1) * _QS[q]))       # <= m - 1, as q < 1
+        ranks[2 * q] = lo
         ranks[2 * q + 1] = min(lo + 1, m - 1)
     return ranks
 
@@ -227,12 +227,13 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             hi_b[j] = hi
             r = rho[i]
             draw_b[j] = r == r and r < hi
+        runs = key_runs(keys, s0, m)
         for s in range(N):
-            normals(seed, keys, s0, m, s, 0, pb, zw)
-            normals(seed, keys, s0, m, s, 1, pb, zr)
+            normals(seed, keys, s0, m, s, 0, runs, pb, zw)
+            normals(seed, keys, s0, m, s, 1, runs, pb, zr)
             if database:
                 for v in range(5):
-                    normals(seed, keys, s0, m, s, 2 + v, pb, zd[v])
+                    normals(seed, keys, s0, m, s, 2 + v, runs, pb, zd[v])
             for j in range(m):
                 i = s0 + j
                 key = keys[i]
