@@ -198,3 +198,37 @@ def test_tabulated_sinkage_for_one_gear_against_reference(deflection):
     z = ref["sinkage_m"]
     assert ref["buried"].any() and (~ref["buried"]).sum() > n // 2     # both regimes exercised
     assert np.nanmin(z) < 1e-3 and np.nanmax(z[~ref["buried"]]) > 0.1
+
+
+
+def _take(s, idx):
+    """The cells ``idx`` of SoilCells ``s`` (copies; fields that are not per-cell kept)."""
+    import dataclasses
+    n = np.size(s.k1)
+    return dataclasses.replace(s, **{f.name: np.array(np.asarray(v)[idx]) if np.size(v) == n else v
+                                     for f in dataclasses.fields(s) if (v := getattr(s, f.name)) is not None})
+
+
+def test_a_cells_result_does_not_depend_on_its_block():
+    """The first-layer sinkage runs in passes over a block of cells until every cell of the
+    block has converged; each cell stops at its own first small step, so a cell gives the same
+    bits whatever its neighbours: shuffled, or beside NaN soils (which leave the block's passes
+    for the safeguarded solve)."""
+    rng = np.random.default_rng(11)
+    n = 3000
+    s = soil_from_parameters(rng.uniform(0.02, 4.6, n), 10 ** rng.uniform(-1, 2, n), 10 ** rng.uniform(1, 5, n),
+                             rng.uniform(0, 15, n), rng.uniform(15, 40, n), rng.uniform(0.005, 0.04, n), 0.25)
+    g = Gear(radius=0.4, width=0.25, deflection=0.01, wheel_load=5000.0, n_axles=2.0, lug_fraction=0.3)
+    grade = rng.uniform(0, 0.5, n)
+    base = evaluate_cells(s, g, grade)
+    perm = rng.permutation(n)
+    shuffled = evaluate_cells(_take(s, perm), g, grade[perm])
+    nan_k = _take(s, np.arange(n))
+    nan_k.k1[::7] = np.nan                            # NaN neighbours in every block
+    with_nan = evaluate_cells(nan_k, g, grade)
+    keep = np.arange(n) % 7 != 0
+    assert np.isfinite(np.asarray(base["sinkage_m"])).all()
+    for q in ("sinkage_m", "motion_resistance_coef", "speed_kph"):
+        a = np.asarray(base[q])
+        np.testing.assert_array_equal(np.asarray(shuffled[q]), a[perm])
+        np.testing.assert_array_equal(np.asarray(with_nan[q])[keep], a[keep])

@@ -33,10 +33,11 @@ from ..physics._law import jit
 from ..physics.mobility import heading_speed, vehicle_motion
 from ..physics.pressure_sinkage import pressure_and_work
 from ..physics.shear import firm_surface_traction_coef, soil_traction_coef
-from ..physics.solvers import first_layer_seed, gear_constants, newton_F, operating_slip, sinkage, \
+from ..physics.solvers import first_layer_halley, first_layer_start, gear_constants, operating_slip, sinkage, \
     sinkage_first_layer
 from ..physics.mobility import traction_limited_slope_pct
 from ..physics.track import track_sinkage
+from ..physics.vmath import vexp
 from ..physics.wheel import contact_length
 from .terms import soil_modifiers
 
@@ -78,18 +79,22 @@ def _mu_t(i, A, KL, firm, fmu, fref):
     return soil_traction_coef(i, A, KL)
 
 
+#: Halley passes over a block before its first-layer cells still iterating go to the safeguarded solve
+_HALLEY_PASSES = 6
+#: a Halley step below this leaves an error ~ step^3, below 1e-15 in ln z
+_HALLEY_TOL = 1e-5
+
+
 @jit
-def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, consts):
+def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts):
     """Sinkage of cells s0 .. s0+mb-1 into ``zb`` (z) and ``bb`` (buried), in passes.
 
     ``consts`` caches the gear's logarithms (:func:`gear_constants`) while the gear does not
     change (always, in a map). With the per-gear table ``ftab`` (one radius and deflection) a
-    first-layer root is seeded from the table and finished by two Newton steps for the block,
-    then a safeguarded solve for the few that did not converge; other cells take the general
-    safeguarded solve (:func:`ngnrmm_map.physics.solvers.sinkage`).
+    cell whose root is in the first layer is solved with the block (:func:`_first_layer_block`);
+    other cells take the general safeguarded solve (:func:`ngnrmm_map.physics.solvers.sinkage`).
     """
     use_ftab = ftab.size > 0
-    lo = ftab[0] if use_ftab else 0.0
     for j in range(mb):
         i = s0 + j
         r_, b_, dl, W = _g(gear, 0, i), _g(gear, 1, i), _g(gear, 2, i), _g(gear, 3, i)
@@ -111,36 +116,71 @@ def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st
             zb[j] = _track_z(W / (b_ * _g(gear, 14, i)), k1, n1, k2, n2, d)
             continue
         if use_ftab and d >= zmax:
-            lnq = lnW - lnb - math.log(k1)
-            status, u = first_layer_seed(lnq, n1, ftab, lnzmax)
-            st[j] = status
-            qb[j] = lnq
-            ub[j] = u
-            if status == 1:
-                zb[j] = zmax
-                bb[j] = True
-            elif status == 2:
-                zb[j] = math.exp(u)
+            st[j] = 0                               # the first layer's: solved with the block
+            kb[j] = k1
+            nb[j] = n1
+            qb[j] = lnW - lnb
         else:
             st[j] = 3
             zb[j], bb[j] = sinkage(W, b_, r_, dl, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r, half_ld2)
     if use_ftab:
-        lnzmax = consts[5]
-        for _ in range(2):
-            for j in range(mb):
-                if st[j] == 0:
-                    u = ub[j]
-                    n1 = soil[1, s0 + j] + (mods[1, j] if mods.shape[1] > 0 else 0.0)
-                    un = newton_F(ftab, u, n1, qb[j], lo, lnzmax)
-                    sb[j] = un - u
-                    ub[j] = un
+        _first_layer_block(mb, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts)
+
+
+@jit
+def _first_layer_block(mb, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts):
+    """The first-layer sinkage of the block's cells with ``st`` 0 (k1 in ``kb``, n1 in ``nb``,
+    ln W - ln b in ``qb``), in branch-free passes over the block that compile to SIMD lanes.
+
+    The table's ends decide a buried wheel (z_max) and a root at the 1e-9 m floor
+    (:func:`~ngnrmm_map.physics.solvers.first_layer_seed`'s test); the other cells start from the
+    closed-form seed and take Halley steps on the exact contact length
+    (:func:`~ngnrmm_map.physics.solvers.first_layer_halley`) until the step is below
+    :data:`_HALLEY_TOL`. A cell stops at its own first such step, so its result does not depend
+    on the other cells of its block. A cell not there after :data:`_HALLEY_PASSES` passes (none
+    in the bench theatre), or with a NaN, takes the safeguarded solve on the tabulated contact
+    length (:func:`~ngnrmm_map.physics.solvers.sinkage_first_layer`).
+    """
+    R, dl, zmax, lnzmax, half_l2r, half_ld2 = consts[2], consts[3], consts[4], consts[5], consts[8], consts[9]
+    m = int(ftab[3])
+    lo, Flo, Fhi = ftab[0], ftab[4], ftab[4 + m]
+    for j in range(mb):
+        n1 = nb[j]
+        q, u = first_layer_start(qb[j], kb[j], n1, half_l2r, half_ld2, lo, lnzmax)
+        qb[j] = q
+        ub[j] = u
+        s = st[j]
+        buried = Fhi + n1 * lnzmax < q
+        floor = Flo + n1 * lo >= q
+        root = s == 0 and not buried and not floor
+        st[j] = 1 if (s == 0 and buried) else (2 if (s == 0 and floor) else s)
+        sb[j] = math.inf if root else 0.0           # |sb| >= tolerance: still stepping
+    for _ in range(_HALLEY_PASSES):
+        live = 0
         for j in range(mb):
-            if st[j] == 0:
-                u = ub[j]
-                if not abs(sb[j]) < 1e-7:          # not converged in two steps: safeguarded solve
-                    n1 = soil[1, s0 + j] + (mods[1, j] if mods.shape[1] > 0 else 0.0)
-                    u, _b = sinkage_first_layer(qb[j], n1, ftab, lnzmax)
+            u = ub[j]
+            step = abs(sb[j]) >= _HALLEY_TOL
+            un = first_layer_halley(u, nb[j], qb[j], R, dl, lo, lnzmax)
+            ub[j] = un if step else u
+            sb[j] = un - u if step else sb[j]
+            live += 1 if (step and abs(un - u) >= _HALLEY_TOL) else 0
+        if live == 0:
+            break
+    for j in range(mb):
+        kb[j] = vexp(ub[j])
+    for j in range(mb):
+        s = st[j]
+        if s == 0:
+            if abs(sb[j]) < _HALLEY_TOL:
+                zb[j] = kb[j]
+            else:
+                u, _b = sinkage_first_layer(qb[j], nb[j], ftab, lnzmax)
                 zb[j] = math.exp(u)
+        elif s == 1:
+            zb[j] = zmax
+            bb[j] = True
+        elif s == 2:
+            zb[j] = math.exp(lo)
 
 
 @jit
@@ -150,7 +190,7 @@ def st_scratch():
     B = BLOCK
     return (np.zeros(B), np.zeros(B, np.bool_), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B, np.int64),
             np.zeros(B, np.bool_), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B), np.full(10, np.nan),
-            np.empty((5, B)), np.empty((5, 0)))
+            np.empty((5, B)), np.empty((5, 0)), np.zeros(B), np.zeros(B))
 
 
 @jit
@@ -180,7 +220,7 @@ def st_cells_with(scratch, soil, flags, grade, slip, gear, has_power, codes, par
     n = grade.size
     nan = np.nan
     B = BLOCK
-    zb, bb, ub, qb, sb, st, okb, Ab, KLb, mdb, msb, consts, mods_b, no_mods = scratch
+    zb, bb, ub, qb, sb, st, okb, Ab, KLb, mdb, msb, consts, mods_b, no_mods, kb, nb = scratch
     with_terms = codes.size > 0
     mods = mods_b if with_terms else no_mods
     for s0 in range(0, n, B):
@@ -189,7 +229,7 @@ def st_cells_with(scratch, soil, flags, grade, slip, gear, has_power, codes, par
             for j in range(mb):
                 km, na, cm, tm, bull = soil_modifiers(codes, params, cov, s0 + j)
                 mods[0, j], mods[1, j], mods[2, j], mods[3, j], mods[4, j] = km, na, cm, tm, bull
-        _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, consts)
+        _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts)
         # forces: pressure, resistance, traction at the design and the reported slip
         for j in range(mb):
             i = s0 + j

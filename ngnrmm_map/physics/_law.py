@@ -66,6 +66,10 @@ JIT: dict[str, Any] = dict(nogil=True, cache=True, error_model="numpy")
 
 #: ``njit`` with the project's options (for kernels and solver helpers that are not laws)
 jit = njit(**JIT)
+#: ``jit`` for a small function that a SIMD loop calls: numba inlines its body where it is called
+#: (LLVM inlines a compiled callee only after the loop vectoriser has run, so a loop calling a
+#: function that itself calls functions would stay scalar)
+jit_inline = njit(**JIT, inline="always")
 
 
 class Law:

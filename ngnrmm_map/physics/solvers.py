@@ -26,8 +26,9 @@ import math
 
 import numpy as np
 
-from ._law import jit
+from ._law import jit, jit_inline
 from .shear import firm_surface_traction_coef
+from .vmath import vexp, vlog
 
 _Z_FLOOR = 1e-9
 _LN_Z_FLOOR = math.log(_Z_FLOOR)
@@ -343,6 +344,42 @@ def sinkage_first_layer(lnq, n1, ftab, lnzmax):
                 return un, False
         u = un
     return u, False
+
+
+@jit_inline
+def first_layer_start(c, k1, n1, half_l2r, half_ld2, lo, hi):
+    """(ln q, u0) of the first-layer solve, branch-free: ln q = ln(W / (b k1)) (``c`` = ln W - ln b)
+    and the smaller of the rigid and deflected closed-form seeds (the module docstring), put
+    at the bracket's middle where it falls outside (lo, hi)."""
+    q = c - vlog(k1)
+    ur = (q - half_l2r) / (n1 + 0.5)
+    uf = (q - half_ld2) / n1
+    u = uf if uf < ur else ur                        # a NaN deflected seed (no deflection): the rigid one
+    inside = lo < u and u < hi
+    return q, u if inside else 0.5 * (lo + hi)
+
+
+@jit_inline
+def first_layer_halley(u, n1, q, R, delta, lo, hi):
+    """One Halley step on G(u) = F(u) + n1 u - ln q, F(u) = ln L(e^u) exact (not tabulated), kept in
+    [lo, hi]; branch-free, with the SIMD exp and log, so a loop of it over a block vectorises.
+
+    With z = e^u, D = z + delta (below R inside the bracket), L^2 = 2 R D - D^2:
+    F' = z (R - D) / L^2 and F'' = F' - z^2 / L^2 - 2 F'^2 (as in :func:`_lncap`). From
+    :func:`first_layer_start` three steps reach a step below 1e-5 for every cell of the bench
+    theatre (error ~ step^3).
+    """
+    z = vexp(u)
+    D = z + delta
+    D = D if D < R else R
+    L2 = 2.0 * R * D - D * D
+    dF = z * (R - D) / L2
+    f = 0.5 * vlog(L2) + n1 * u - q
+    d1 = dF + n1
+    d2 = dF - z * z / L2 - 2.0 * dF * dF
+    un = u - 2.0 * f * d1 / (2.0 * d1 * d1 - f * d2)
+    un = lo if un < lo else un                       # (a NaN stays NaN: the caller's check fails)
+    return hi if un > hi else un
 
 
 @jit

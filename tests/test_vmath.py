@@ -1,0 +1,78 @@
+"""The SIMD exp and log (:mod:`ngnrmm_map.physics.vmath`) against the C library's, in units in
+the last place (ulp), and that a loop calling them compiles to vector instructions."""
+
+import math
+
+import numpy as np
+import pytest
+from numba import njit
+
+from ngnrmm_map.physics.vmath import vexp, vlog
+
+
+@njit(nogil=True, error_model="numpy")
+def _loop_exp(a, o):
+    for i in range(a.size):
+        o[i] = vexp(a[i])
+
+
+@njit(nogil=True, error_model="numpy")
+def _loop_log(a, o):
+    for i in range(a.size):
+        o[i] = vlog(a[i])
+
+
+def _ulps(a, b):
+    """Distance in representable doubles (both finite and of one sign)."""
+    return np.abs(a.view(np.int64) - b.view(np.int64))
+
+
+def _run(f, x):
+    o = np.empty_like(x)
+    f(x, o)
+    return o
+
+
+@pytest.mark.parametrize("lo, hi", [(-1.0, 1.0), (-30.0, 5.0), (-700.0, 700.0), (-745.0, -708.0)])
+def test_exp_within_one_ulp_of_libm(lo, hi):
+    x = np.random.default_rng(3).uniform(lo, hi, 200_000)
+    got, ref = _run(_loop_exp, x), np.exp(x)
+    ok = ref > 0.0
+    assert _ulps(got[ok], ref[ok]).max() <= 1
+    assert np.array_equal(got[~ok], ref[~ok])
+
+
+@pytest.mark.parametrize("lo, hi", [(0.5, 2.0), (1e-9, 1.0), (1.0, 1e8), (1e-310, 1e-300), (1e300, 1.7e308)])
+def test_log_within_one_ulp_of_libm(lo, hi):
+    x = np.exp(np.random.default_rng(4).uniform(math.log(lo), math.log(hi), 200_000))
+    assert _ulps(_run(_loop_log, x), np.log(x)).max() <= 1
+
+
+def test_special_values_as_libm():
+    """Zeros, subnormals, overflow, infinities and NaN exactly as the library (finite normal
+    results are within 1 ulp, above)."""
+    x = np.array([0.0, -0.0, 1e-320, 709.79, 710.0, -745.1, -745.2, -1e4, 1e4, np.nan, np.inf, -np.inf])
+    with np.errstate(all="ignore"):
+        np.testing.assert_array_equal(_run(_loop_exp, x), np.exp(x))
+        x = np.array([0.0, -0.0, 1.0, 1e-320, 5e-324, 1.7e308, np.nan, np.inf])
+        pos = x[~(x < 0.0)]                         # log of a negative: NaN in both (checked below)
+        np.testing.assert_array_equal(_run(_loop_log, pos), np.log(pos))
+    assert np.isnan(_run(_loop_log, np.array([-1.0, -np.inf, -1e-300]))).all()
+
+
+def test_round_trip():
+    x = np.random.default_rng(5).uniform(-20.0, 20.0, 10_000)
+    np.testing.assert_allclose(_run(_loop_log, _run(_loop_exp, x)), x, rtol=0, atol=4e-15)
+
+
+def test_a_loop_of_them_vectorises():
+    """The reason they exist: a plain loop over them uses packed (SIMD) arithmetic. Packed
+    instructions are checked by name in the loop's machine code (x86; elsewhere skipped)."""
+    import platform
+    if platform.machine() not in ("x86_64", "AMD64"):
+        pytest.skip("machine code checked on x86 only")
+    x = np.linspace(0.5, 2.0, 64)
+    for f in (_loop_exp, _loop_log):
+        _run(f, x)
+        asm = next(iter(f.inspect_asm().values()))
+        assert "mulpd" in asm, f.__name__
