@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from ngnrmm_map.physics.vmath import vexp, vlog
+from ngnrmm_map.physics.vmath import vexp, vlog, vtan
 
 
 @njit(nogil=True, error_model="numpy")
@@ -72,7 +72,30 @@ def test_a_loop_of_them_vectorises():
     if platform.machine() not in ("x86_64", "AMD64"):
         pytest.skip("machine code checked on x86 only")
     x = np.linspace(0.5, 2.0, 64)
-    for f in (_loop_exp, _loop_log):
+    for f in (_loop_exp, _loop_log, _loop_tan):
         _run(f, x)
         asm = next(iter(f.inspect_asm().values()))
         assert "mulpd" in asm, f.__name__
+
+
+@njit(nogil=True, error_model="numpy")
+def _loop_tan(a, o):
+    for i in range(a.size):
+        o[i] = vtan(a[i])
+
+
+@pytest.mark.parametrize("lo, hi", [(0.0, math.radians(60.0)), (-1.6, 1.6), (-100.0, 100.0)])
+def test_tan_within_three_ulp_of_libm(lo, hi):
+    x = np.random.default_rng(6).uniform(lo, hi, 200_000)
+    got, ref = _run(_loop_tan, x), np.tan(x)
+    same_sign = np.sign(got) == np.sign(ref)
+    assert same_sign.all()
+    u = _ulps(np.abs(got), np.abs(ref))
+    assert u.max() <= 3 and np.mean(u <= 1) > 0.97
+
+
+def test_tan_by_hand():
+    # tan 45 deg = 1, tan 30 deg = 1/sqrt(3), tan 60 deg = sqrt(3), tan 0 = 0 (to 3 ulp)
+    x = np.radians([45.0, 30.0, 60.0, 0.0, -45.0])
+    np.testing.assert_allclose(_run(_loop_tan, x), [1.0, 1 / math.sqrt(3), math.sqrt(3), 0.0, -1.0], rtol=7e-16)
+    assert np.isnan(_run(_loop_tan, np.array([np.nan, np.inf]))).all()

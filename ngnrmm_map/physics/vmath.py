@@ -1,4 +1,4 @@
-"""exp and log in plain arithmetic, so that a loop calling them compiles to SIMD lanes.
+"""exp, log and tan in plain arithmetic, so that a loop calling them compiles to SIMD lanes.
 
 numba compiles ``math.exp``/``math.log`` to calls of the C library, one value at a time, and the
 compiler cannot put a call in a vector lane (this numba's LLVM has no vector math library). These
@@ -8,9 +8,11 @@ machine (2026-12-24, a loop over 4096 values): exp 0.86 ns a value against the l
 log 1.06 against 2.3; called from a loop that does not vectorise they are no faster than the
 library's.
 
-Accuracy (``tests/test_vmath.py``, 10^6 values per range): within 1 unit in the last place of
-the C library's result everywhere (exp: ~11 % of values differ by one unit; log: under 1 % away
-from 1, ~8 % on [0.5, 2]); special values as the library (NaN, +-inf, 0, subnormals, overflow).
+Accuracy (``tests/test_vmath.py``, 2 x 10^5 values per range): exp and log within 1 unit in
+the last place (ulp) of the C library's result everywhere (exp: ~11 % of values differ by one
+unit; log: under 1 % away from 1, ~8 % on [0.5, 2]), with special values as the library (NaN,
++-inf, 0, subnormals, overflow); tan within 3 ulp for |x| < 100, 98 % within 1 (the friction angles the soil
+lookup needs are 0 to 60 degrees).
 
 Methods (textbook argument reductions):
 * exp(x) = 2^k e^r, k = round(x / ln 2), r = x - k ln 2 with ln 2 split in a high part exact
@@ -21,11 +23,15 @@ Methods (textbook argument reductions):
   s = f / (2 + f), f = m - 1, |s| <= 0.1716; 2 atanh(s) = 2 s + s R(s^2), R by its Taylor series
   to s^22 (truncation below 1e-18 relative), and f - (f^2/2 - s (f^2/2 + R)) to keep the low bits
   of f (the form of Sun's fdlibm, which this derives from the series rather than a minimax fit).
+* tan(x) = sin r / cos r, or -cos r / sin r for odd k, with k = round(2x / pi), r = x - k pi/2
+  (pi/2 in three parts, each exact times k for |k| < 2^26), |r| <= pi/4; sin and cos by their
+  Taylor series to r^17 and r^18 (truncation below 1e-19).
 """
 
 from __future__ import annotations
 
 import math
+from decimal import Decimal, getcontext
 
 from llvmlite import ir
 from numba import types
@@ -58,6 +64,27 @@ _TWO54 = 2.0 ** 54
 _TINY = 2.2250738585072014e-308           # the smallest normal float64
 _MANT = (1 << 52) - 1
 _ONE_BITS = 0x3FF0000000000000
+
+
+def _split_half_pi():
+    """pi/2 as hi + mid + lo, hi and mid with their 27 low mantissa bits zero (so k x hi and
+    k x mid are exact for |k| < 2^26), from 60 digits of pi/2."""
+    getcontext().prec = 70
+    half_pi = Decimal("1.57079632679489661923132169163975144209858469968755291048747229615390820314")
+    parts = []
+    rest = half_pi
+    for keep in (True, True, False):
+        v = float(rest)
+        if keep:
+            m, e = math.frexp(v)
+            v = math.ldexp(math.floor(m * 2.0 ** 26) / 2.0 ** 26, e)
+        parts.append(v)
+        rest -= Decimal(v)
+    return tuple(parts)
+
+
+_PIO2_HI, _PIO2_MID, _PIO2_LO = _split_half_pi()
+_TWO_OVER_PI = 2.0 / math.pi
 
 
 @jit_inline
@@ -123,3 +150,32 @@ def vlog(x):
     elif x < 0.0:
         y = math.nan
     return y
+
+
+@jit_inline
+def vtan(x):
+    """tan x [-] (x in radians), within 3 ulp of ``math.tan`` for |x| < 100; vectorises in a
+    branch-free loop (module docstring)."""
+    k = math.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - k * _PIO2_HI) - k * _PIO2_MID) - k * _PIO2_LO
+    z = r * r
+    s = 1.0 / 355687428096000.0                # sin r = r + r z (-1/3! + z (1/5! - ...)), to r^17
+    s = -1.0 / 1307674368000.0 + z * s
+    s = 1.0 / 6227020800.0 + z * s
+    s = -1.0 / 39916800.0 + z * s
+    s = 1.0 / 362880.0 + z * s
+    s = -1.0 / 5040.0 + z * s
+    s = 1.0 / 120.0 + z * s
+    s = -1.0 / 6.0 + z * s
+    sn = r + r * z * s
+    c = 1.0 / 6402373705728000.0               # cos r = 1 - (z/2 - z^2 (1/4! - z (...))), to r^18
+    c = -1.0 / 20922789888000.0 + z * c
+    c = 1.0 / 87178291200.0 + z * c
+    c = -1.0 / 479001600.0 + z * c
+    c = 1.0 / 3628800.0 + z * c
+    c = -1.0 / 40320.0 + z * c
+    c = 1.0 / 720.0 + z * c
+    c = -1.0 / 24.0 + z * c
+    cs = 1.0 - (0.5 * z + z * z * c)
+    odd = (int(k) & 1) == 1
+    return -cs / sn if odd else sn / cs

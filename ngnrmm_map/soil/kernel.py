@@ -15,6 +15,7 @@ from ..codes import CLASS_INDEX, USCS_CLASSES
 from ..physics._law import jit
 from ..physics.pressure_sinkage import bekker_k
 from ..physics.shear import tread_mix
+from ..physics.vmath import vtan
 from .database import S_TOLERANCE, Z_REF_M
 from .interpolation import _lin, _mod, bracket
 
@@ -35,6 +36,7 @@ _NCOL = 31
 SOIL_ROWS = 10
 SD_ROWS = 5
 _KPA = 1.0e3
+_RAD = math.pi / 180.0
 
 
 def tables(db):
@@ -75,8 +77,8 @@ def _row_functions(rows, zref):
     computes them (``zref`` the kernel's z_ref)."""
     lnzref = math.log(zref)
     for j in range(rows.shape[0]):
-        rows[j, _TPHISS] = math.tan(math.radians(rows[j, _PHISS]))
-        rows[j, _TPHIRS] = math.tan(math.radians(rows[j, _PHIRS]))
+        rows[j, _TPHISS] = vtan(rows[j, _PHISS] * _RAD)
+        rows[j, _TPHIRS] = vtan(rows[j, _PHIRS] * _RAD)
         rows[j, _ZN1] = math.exp(rows[j, _N] * lnzref)
         rows[j, _ZN2] = math.exp(rows[j, _N2] * lnzref)
 
@@ -102,7 +104,9 @@ def soil_kernel(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b):
 
     ``sargs`` is :func:`soil_args`' tuple (database tables and model options); behaviour codes:
     1 firm, 2 nogo (impassable). With ``tan_phi`` row 6 holds tan(phi), as the ST cell reads it
-    (:func:`ngnrmm_map.models.st_kernel.st_cells`), instead of phi [rad].
+    (:func:`ngnrmm_map.models.st_kernel.st_cells`), instead of phi [rad]. The tangents of the
+    interpolated friction angles are taken after the cells' pass, in one loop over the cells
+    that compiles to SIMD lanes (:func:`~ngnrmm_map.physics.vmath.vtan`).
     """
     (rows, slot_of_code, start, count, smin, smax, gs_cls, width, lug, bernstein, second_layer, frozen_below,
      beh_water, beh_rock, beh_urban, zref, s_tol, has_sd) = sargs
@@ -110,6 +114,7 @@ def soil_kernel(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b):
     with_sd = out_f.shape[0] >= SOIL_ROWS + SD_ROWS
     f = min(max(lug, 0.0), 1.0)
     lnzref = math.log(zref)
+    ang = np.empty((5, cls.size))                 # per cell: tan(phi_ss) from a row or NaN, phi_ss, the same rs, tan(phi)
     for i in range(cls.size):
         code = cls[i]
         slot = slot_of_code[code] if 0 <= code < 256 else -1
@@ -118,6 +123,8 @@ def soil_kernel(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b):
         if slot < 0:
             for r in range(out_f.shape[0]):
                 out_f[r, i] = nan
+            for r in range(4):
+                ang[r, i] = nan
             beh = 0
             if code == 20:
                 beh = beh_water
@@ -172,17 +179,16 @@ def soil_kernel(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b):
         c_ss, c_rs = _lin(rows, j, j1, t, 2), _lin(rows, j, j1, t, 5)
         # tan(phi): the row's where the angle is a row's (always at the class's ends), else computed
         p_ss, p_rs = _lin(rows, j, j1, t, _PHISS), _lin(rows, j, j1, t, _PHIRS)
-        t_ss = _from_row(rows, j, j1, p_ss, _PHISS, _TPHISS)
-        t_rs = _from_row(rows, j, j1, p_rs, _PHIRS, _TPHIRS)
-        tp = _mix(f, t_ss if t_ss == t_ss else math.tan(math.radians(p_ss)),
-                  t_rs if t_rs == t_rs else math.tan(math.radians(p_rs)))
+        ang[0, i] = _from_row(rows, j, j1, p_ss, _PHISS, _TPHISS)
+        ang[1, i] = p_ss
+        ang[2, i] = _from_row(rows, j, j1, p_rs, _PHIRS, _TPHIRS)
+        ang[3, i] = p_rs
         out_f[0, i] = k1
         out_f[1, i] = n1
         out_f[2, i] = k2
         out_f[3, i] = n2
         out_f[4, i] = d_eff
         out_f[5, i] = _mix(f, c_ss, c_rs) * 1e3
-        out_f[6, i] = tp if tan_phi else math.atan(tp)
         out_f[7, i] = _mix(f, _lin(rows, j, j1, t, 4), _lin(rows, j, j1, t, 7))
         out_f[8, i] = _lin(rows, j, j1, t, 9) * 1e3
         if with_sd and not has_sd[slot]:          # no std in any of the class's rows
@@ -205,6 +211,13 @@ def soil_kernel(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b):
         out_b[1, i] = False
         out_b[2, i] = finite
         out_b[3, i] = extrap and finite and not frozen
+    # SIMD lanes: tan where no row gives it (on contiguous rows: the strided out_f row would not vectorise)
+    t_ss, p_ss, t_rs, p_rs, tp = ang[0], ang[1], ang[2], ang[3], ang[4]
+    for i in range(cls.size):
+        a_ss, a_rs = vtan(p_ss[i] * _RAD), vtan(p_rs[i] * _RAD)
+        tp[i] = _mix(f, t_ss[i] if t_ss[i] == t_ss[i] else a_ss, t_rs[i] if t_rs[i] == t_rs[i] else a_rs)
+    for i in range(cls.size):
+        out_f[6, i] = tp[i] if tan_phi else math.atan(tp[i])
 
 
 _BEHAVIOUR = {"firm": 1, "nogo": 2}
