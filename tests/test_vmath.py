@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from ngnrmm_map.physics.vmath import vexp, vlog, vtan
+from ngnrmm_map.physics.vmath import vexp, vexpm1, vlog, vtan
 
 
 @njit(nogil=True, error_model="numpy")
@@ -72,7 +72,7 @@ def test_a_loop_of_them_vectorises():
     if platform.machine() not in ("x86_64", "AMD64"):
         pytest.skip("machine code checked on x86 only")
     x = np.linspace(0.5, 2.0, 64)
-    for f in (_loop_exp, _loop_log, _loop_tan):
+    for f in (_loop_exp, _loop_expm1, _loop_log, _loop_tan):
         _run(f, x)
         asm = next(iter(f.inspect_asm().values()))
         assert "mulpd" in asm, f.__name__
@@ -99,3 +99,23 @@ def test_tan_by_hand():
     x = np.radians([45.0, 30.0, 60.0, 0.0, -45.0])
     np.testing.assert_allclose(_run(_loop_tan, x), [1.0, 1 / math.sqrt(3), math.sqrt(3), 0.0, -1.0], rtol=7e-16)
     assert np.isnan(_run(_loop_tan, np.array([np.nan, np.inf]))).all()
+
+
+@njit(nogil=True, error_model="numpy")
+def _loop_expm1(a, o):
+    for i in range(a.size):
+        o[i] = vexpm1(a[i])
+
+
+@pytest.mark.parametrize("lo, hi", [(-1e-6, 1e-6), (-0.4, 0.4), (-40.0, 3.0), (-700.0, 700.0)])
+def test_expm1_within_two_ulp_of_libm(lo, hi):
+    x = np.random.default_rng(7).uniform(lo, hi, 200_000)
+    got, ref = _run(_loop_expm1, x), np.expm1(x)
+    assert (np.sign(got) == np.sign(ref)).all()
+    assert _ulps(np.abs(got), np.abs(ref)).max() <= 2
+
+
+def test_expm1_special_values():
+    x = np.array([0.0, 1e-300, -1e-300, 5e-324, -800.0, 710.0, np.inf, -np.inf, np.nan])
+    with np.errstate(all="ignore"):
+        np.testing.assert_array_equal(_run(_loop_expm1, x), np.expm1(x))

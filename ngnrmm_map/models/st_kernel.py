@@ -230,7 +230,7 @@ def st_cells_with(scratch, soil, flags, grade, slip, gear, has_power, codes, par
                 km, na, cm, tm, bull = soil_modifiers(codes, params, cov, s0 + j)
                 mods[0, j], mods[1, j], mods[2, j], mods[3, j], mods[4, j] = km, na, cm, tm, bull
         _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts)
-        # forces: pressure, resistance, traction at the design and the reported slip
+        # forces: pressure, resistance, the traction's patch constants (the design slip in ub)
         for j in range(mb):
             i = s0 + j
             z = zb[j]
@@ -243,7 +243,6 @@ def st_cells_with(scratch, soil, flags, grade, slip, gear, has_power, codes, par
                 lf[i] = UINT8_NODATA
                 continue
             r_, b_, dl, W, Na = _g(gear, 0, i), _g(gear, 1, i), _g(gear, 2, i), _g(gear, 3, i), _g(gear, 4, i)
-            idz, muv, fm, fr = _g(gear, 6, i), _g(gear, 7, i), _g(gear, 8, i), _g(gear, 9, i)
             isfirm = flags[0, i]
             k1, n1, k2, n2, di = soil[0, i], soil[1, i], soil[2, i], soil[3, i], soil[4, i]
             c, tphi = soil[5, i], soil[6, i]
@@ -275,24 +274,36 @@ def st_cells_with(scratch, soil, flags, grade, slip, gear, has_power, codes, par
                 Lt = _g(gear, 14, i)
                 A = b_ * Lt * c / (W * Na) + tphi
                 KL = soil[7, i] / Lt
-            s_rep = slip[i] if slip.size > 1 else slip[0]
-            mu_des = _mu_t(idz, A, KL, isfirm, fm, fr)
-            mu_rep = mu_des if s_rep == idz else _mu_t(s_rep, A, KL, isfirm, fm, fr)
-            dp = mu_rep - mu_soil - muv
             out[0, i] = z
             out[1, i] = 1.0 if bb[j] else 0.0
             out[2, i] = 1.0 if ((not isfirm) and math.isfinite(pmax) and pz > pmax) else 0.0
             out[3, i] = mu_soil
+            okb[j] = True
+            Ab[j] = A
+            KLb[j] = KL
+            msb[j] = mu_soil
+            ub[j] = _g(gear, 6, i)
+        for j in range(mb):                                # SIMD lanes: the soil's traction at the design slip
+            mdb[j] = soil_traction_coef(ub[j], Ab[j], KLb[j])
+        for j in range(mb):
+            if not okb[j]:
+                continue
+            i = s0 + j
+            W, Na, idz, muv = _g(gear, 3, i), _g(gear, 4, i), ub[j], _g(gear, 7, i)
+            fm, fr = _g(gear, 8, i), _g(gear, 9, i)
+            isfirm = flags[0, i]
+            A, KL, mu_soil = Ab[j], KLb[j], msb[j]
+            s_rep = slip[i] if slip.size > 1 else slip[0]
+            mu_des = _firm_mu(idz, fm, fr) if isfirm else mdb[j]
+            mu_rep = mu_des if s_rep == idz else _mu_t(s_rep, A, KL, isfirm, fm, fr)
+            dp = mu_rep - mu_soil - muv
+            kind = _g(gear, 15, i)
             out[4, i] = mu_rep
             out[5, i] = dp
             # the vehicle's normal load; without powertrain one wheel's, or one track's (n road wheels)
             out[6, i] = dp * W * (2.0 * Na if has_power else (1.0 if kind == 0.0 else Na))
             out[7, i] = _slope_t(mu_des, mu_soil, muv)
-            okb[j] = True
-            Ab[j] = A
-            KLb[j] = KL
             mdb[j] = mu_des
-            msb[j] = mu_soil
         _motion_block(s0, mb, flags, grade, gear, has_power, gtab, zb, bb, okb, Ab, KLb, mdb, msb, out, lf, aspect, hs)
 
 

@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import math
 
-from ._law import Law, jit
+from ._law import Law, jit_inline
+from .vmath import vexpm1
 
 _SMALL_X = 1e-6
 
@@ -33,16 +34,16 @@ def janosi_hanamoto_stress(j, p, c, phi, K):
     return (c + p * math.tan(phi)) * -math.expm1(-abs(j) / K)
 
 
-@jit
+@jit_inline
 def mobilisation(x):
     """g(x) = 1 - (1 - e^-x)/x: the mean mobilised fraction of shear strength over a patch whose
     rear point has sheared x = |i| L / K (x/2 below 1e-6)."""
     if x < _SMALL_X:
         return 0.5 * x
-    return 1.0 + math.expm1(-x) / x
+    return 1.0 + vexpm1(-x) / x
 
 
-@jit
+@jit_inline
 def soil_traction_coef(slip, A, K_over_L):
     """Gross traction coefficient A g(|i| L / K), signed like the slip, of a uniform patch.
 

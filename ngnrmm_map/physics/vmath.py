@@ -88,11 +88,10 @@ _TWO_OVER_PI = 2.0 / math.pi
 
 
 @jit_inline
-def vexp(x):
-    """e^x [-], within 1 ulp of ``math.exp``; vectorises in a branch-free loop (module docstring)."""
-    xc = min(max(x, -746.0), 710.0)            # beyond these e^x is 0 or inf
-    k = math.floor(xc * _INV_LN2 + 0.5)
-    r = (xc - k * _LN2_HI) - k * _LN2_LO
+def _reduce_exp(x):
+    """(k, e^r - 1) with x = k ln 2 + r, |r| <= ln 2 / 2 (x within +-746)."""
+    k = math.floor(x * _INV_LN2 + 0.5)
+    r = (x - k * _LN2_HI) - k * _LN2_LO
     p = 1.0 / 6227020800.0                     # 1/13!
     p = p * r + 1.0 / 479001600.0
     p = p * r + 1.0 / 39916800.0
@@ -105,10 +104,35 @@ def vexp(x):
     p = p * r + 1.0 / 24.0
     p = p * r + 1.0 / 6.0
     p = p * r + 0.5
-    em1 = r + r * r * p                        # e^r - 1
-    ki = int(k)
-    k1 = ki >> 1
-    y = (1.0 + em1) * _from_bits((k1 + 1023) << 52) * _from_bits((ki - k1 + 1023) << 52)
+    return int(k), r + r * r * p
+
+
+@jit_inline
+def _pow2(k):
+    """2^k as two normal factors (k in [-2044, 2046]): a product with them rounds once, so
+    subnormal and overflowing results come out as the library's."""
+    k1 = k >> 1
+    return _from_bits((k1 + 1023) << 52), _from_bits((k - k1 + 1023) << 52)
+
+
+@jit_inline
+def vexp(x):
+    """e^x [-], within 1 ulp of ``math.exp``; vectorises in a branch-free loop (module docstring)."""
+    ki, em1 = _reduce_exp(min(max(x, -746.0), 710.0))     # beyond these e^x is 0 or inf
+    s1, s2 = _pow2(ki)
+    y = (1.0 + em1) * s1 * s2
+    return y if x == x else x
+
+
+@jit_inline
+def vexpm1(x):
+    """e^x - 1 [-], within 2 ulp of ``math.expm1`` (exact near 0, where e^x - 1 = x + x^2/2 + ...);
+    vectorises in a branch-free loop. 2^k (e^r - 1 + 1 - 2^-k) keeps the low bits for |k| <= 52."""
+    ki, em1 = _reduce_exp(min(max(x, -746.0), 710.0))
+    s1, s2 = _pow2(ki)
+    m1, m2 = _pow2(-ki)
+    near = ki >= -52 and ki <= 52
+    y = ((em1 + (1.0 - m1 * m2)) * s1) * s2 if near else ((1.0 + em1) * s1 * s2 - 1.0)
     return y if x == x else x
 
 
