@@ -232,3 +232,24 @@ def test_a_cells_result_does_not_depend_on_its_block():
         a = np.asarray(base[q])
         np.testing.assert_array_equal(np.asarray(shuffled[q]), a[perm])
         np.testing.assert_array_equal(np.asarray(with_nan[q])[keep], a[keep])
+
+
+@pytest.mark.parametrize("deflection", [0.0, 0.01])
+def test_block_sinkage_of_two_layers_against_reference(deflection):
+    """One gear, a layer interface above z_max: the block's passes place each root in the first
+    layer (below the interface) or the second (or a buried wheel), against the numpy bisection.
+    The second layer is softer or firmer than the first, with exponents from 0.1 to 3."""
+    import dataclasses
+    rng = np.random.default_rng(int(deflection * 1000) + 21)
+    n = 20000
+    s = soil_from_parameters(rng.uniform(0.1, 3.0, n), 10 ** rng.uniform(-1, 2, n), 10 ** rng.uniform(1, 5, n),
+                             rng.uniform(0, 15, n), rng.uniform(15, 40, n), rng.uniform(0.005, 0.04, n), 0.25)
+    s = dataclasses.replace(s, k2=np.asarray(s.k1) * 10 ** rng.uniform(-2, 2, n), n2=rng.uniform(0.1, 3.0, n),
+                            layer_depth=rng.uniform(0.0, 0.45, n))
+    g = Gear(radius=0.4, width=0.25, deflection=deflection, wheel_load=5000.0, n_axles=2.0, lug_fraction=0.3)
+    grade = rng.uniform(0, 0.5, n)
+    ref = oracle.evaluate_cells(s, g, grade)
+    _compare(ref, evaluate_cells(s, g, grade))
+    z, d = ref["sinkage_m"], s.layer_depth
+    below, above = (z < d) & ~ref["buried"], (z > d) & ~ref["buried"] & (d < 0.4 - deflection)
+    assert below.sum() > n // 10 and above.sum() > n // 10 and ref["buried"].sum() > n // 50   # every case

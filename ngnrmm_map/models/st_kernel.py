@@ -33,11 +33,11 @@ from ..physics._law import jit
 from ..physics.mobility import heading_speed, vehicle_motion
 from ..physics.pressure_sinkage import pressure_and_work
 from ..physics.shear import firm_surface_traction_coef, soil_traction_coef
-from ..physics.solvers import first_layer_halley, first_layer_start, gear_constants, operating_slip, sinkage, \
-    sinkage_first_layer
+from ..physics.solvers import first_layer_halley, first_layer_start, gear_constants, operating_slip, \
+    second_layer_halley, sinkage, sinkage_first_layer
 from ..physics.mobility import traction_limited_slope_pct
 from ..physics.track import track_sinkage
-from ..physics.vmath import vexp
+from ..physics.vmath import vexp, vlog
 from ..physics.wheel import contact_length
 from .terms import soil_modifiers
 
@@ -79,20 +79,25 @@ def _mu_t(i, A, KL, firm, fmu, fref):
     return soil_traction_coef(i, A, KL)
 
 
-#: Halley passes over a block before its first-layer cells still iterating go to the safeguarded solve
+#: Halley passes over a block before its cells still iterating go to the safeguarded solves
 _HALLEY_PASSES = 6
 #: a Halley step below this leaves an error ~ step^3, below 1e-15 in ln z
 _HALLEY_TOL = 1e-5
+# block sinkage status (st): a first-layer root below z_max (0) or below a layer interface (7), a
+# second-layer root (6), buried (1), at the 1e-9 m floor (2), the general solve (3), none (4),
+# two layers, not yet placed (5)
+_FIRST, _BURIED, _FLOOR, _GENERAL, _NONE, _TWO, _SECOND, _FIRST_D = 0, 1, 2, 3, 4, 5, 6, 7
 
 
 @jit
-def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts):
+def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, consts):
     """Sinkage of cells s0 .. s0+mb-1 into ``zb`` (z) and ``bb`` (buried), in passes.
 
     ``consts`` caches the gear's logarithms (:func:`gear_constants`) while the gear does not
-    change (always, in a map). With the per-gear table ``ftab`` (one radius and deflection) a
-    cell whose root is in the first layer is solved with the block (:func:`_first_layer_block`);
-    other cells take the general safeguarded solve (:func:`ngnrmm_map.physics.solvers.sinkage`).
+    change (always, in a map). With the per-gear table ``ftab`` (one radius and deflection) the
+    wheel cells are solved with the block (:func:`_block_roots`); otherwise (a radius or
+    deflection per cell) they take the general safeguarded solve
+    (:func:`ngnrmm_map.physics.solvers.sinkage`), as do layer interfaces at or above 1e-9 m.
     """
     use_ftab = ftab.size > 0
     for j in range(mb):
@@ -104,7 +109,7 @@ def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st
             for k in range(6):
                 consts[4 + k] = c6[k]
         zmax, lnzmax, lnW, lnb, half_l2r, half_ld2 = consts[4], consts[5], consts[6], consts[7], consts[8], consts[9]
-        st[j] = 4                                   # no sinkage (firm, impassable, no load)
+        st[j] = _NONE                               # no sinkage (firm, impassable, no load)
         zb[j] = 0.0
         bb[j] = False
         if flags[0, i] or flags[1, i] or not W > 0.0:
@@ -115,71 +120,131 @@ def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st
         if _g(gear, 15, i) == _UNIFORM:             # a track on b x L: the plate's closed form
             zb[j] = _track_z(W / (b_ * _g(gear, 14, i)), k1, n1, k2, n2, d)
             continue
-        if use_ftab and d >= zmax:
-            st[j] = 0                               # the first layer's: solved with the block
+        if use_ftab and (d >= zmax or d > _Z_FLOOR):
+            st[j] = _FIRST if d >= zmax else _TWO   # solved with the block
             kb[j] = k1
             nb[j] = n1
             qb[j] = lnW - lnb
+            lay[0, j] = k2
+            lay[1, j] = n2
+            lay[5, j] = d
         else:
-            st[j] = 3
+            st[j] = _GENERAL
             zb[j], bb[j] = sinkage(W, b_, r_, dl, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r, half_ld2)
     if use_ftab:
-        _first_layer_block(mb, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts)
+        _block_roots(s0, mb, gear, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, consts)
 
 
 @jit
-def _first_layer_block(mb, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts):
-    """The first-layer sinkage of the block's cells with ``st`` 0 (k1 in ``kb``, n1 in ``nb``,
-    ln W - ln b in ``qb``), in branch-free passes over the block that compile to SIMD lanes.
+def _block_roots(s0, mb, gear, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, consts):
+    """The sinkage of the block's cells placed by :func:`_sinkage_block` (k1 in ``kb``, n1 in
+    ``nb``, ln W - ln b in ``qb``; ``lay`` rows k2, n2, then k1 d^n1, d^n2, ln W - ln b, d, z),
+    in branch-free passes over the block that compile to SIMD lanes (``hb``: each cell's upper
+    bound of ln z in the first layer).
 
     The table's ends decide a buried wheel (z_max) and a root at the 1e-9 m floor
-    (:func:`~ngnrmm_map.physics.solvers.first_layer_seed`'s test); the other cells start from the
-    closed-form seed and take Halley steps on the exact contact length
-    (:func:`~ngnrmm_map.physics.solvers.first_layer_halley`) until the step is below
-    :data:`_HALLEY_TOL`. A cell stops at its own first such step, so its result does not depend
+    (:func:`~ngnrmm_map.physics.solvers.first_layer_seed`'s test). Below a layer interface
+    (d < z_max) the capacity at d decides the layer: the root is in the first layer (bracket up to
+    ln d) when the wheel's capacity there carries the load, else in the second, where the
+    capacity at z_max decides a buried wheel. Roots start from closed-form seeds and take
+    Halley steps on the exact contact length
+    (:func:`~ngnrmm_map.physics.solvers.first_layer_halley`,
+    :func:`~ngnrmm_map.physics.solvers.second_layer_halley`) until the step is below
+    :data:`_HALLEY_TOL` (a step cut at the bracket's end does not count). A cell stops at its own
+    first such step, so its result does not depend
     on the other cells of its block. A cell not there after :data:`_HALLEY_PASSES` passes (none
-    in the bench theatre), or with a NaN, takes the safeguarded solve on the tabulated contact
-    length (:func:`~ngnrmm_map.physics.solvers.sinkage_first_layer`).
+    in the bench theatres), or with a NaN, takes the safeguarded solve: on the tabulated contact
+    length (:func:`~ngnrmm_map.physics.solvers.sinkage_first_layer`) for one layer, the general
+    one (:func:`~ngnrmm_map.physics.solvers.sinkage`) for two.
     """
     R, dl, zmax, lnzmax, half_l2r, half_ld2 = consts[2], consts[3], consts[4], consts[5], consts[8], consts[9]
     m = int(ftab[3])
     lo, Flo, Fhi = ftab[0], ftab[4], ftab[4 + m]
+    k2b, n2b, pdb, dn2b, cb, db, zr = lay[0], lay[1], lay[2], lay[3], lay[4], lay[5], lay[6]
+    n_two = 0
     for j in range(mb):
+        n_two += 1 if st[j] == _TWO else 0
+    if n_two > 0:                                   # which layer holds the root (SIMD lanes)
+        for j in range(mb):
+            s = st[j]
+            n1, n2, k2, c = nb[j], n2b[j], k2b[j], qb[j]
+            ud = vlog(db[j])
+            lnk1 = vlog(kb[j])
+            q1 = c - lnk1
+            D = db[j] + dl
+            D = D if D < R else R
+            first = 0.5 * vlog(2.0 * R * D - D * D) + n1 * ud >= q1       # the capacity at d carries W
+            pd = vexp(lnk1 + n1 * ud)                                     # k1 d^n1
+            dn2 = vexp(n2 * ud)
+            buried = Fhi + vlog(pd + k2 * (vexp(n2 * lnzmax) - dn2)) < c
+            u2 = (c - vlog(k2) - half_l2r) / (n2 + 0.5)
+            u2 = u2 if (ud < u2 and u2 < lnzmax) else 0.5 * (ud + lnzmax)
+            two = s == _TWO
+            st[j] = (_FIRST_D if first else (_BURIED if buried else _SECOND)) if two else s
+            hb[j] = ud if two else lnzmax           # the first layer's upper bound, ln d or ln z_max
+            pdb[j] = pd
+            dn2b[j] = dn2
+            cb[j] = c
+            ub[j] = u2
+    else:
+        for j in range(mb):
+            hb[j] = lnzmax
+    n_second = 0
+    if n_two > 0:
+        for j in range(mb):
+            n_second += 1 if st[j] == _SECOND else 0
+    for j in range(mb):                             # first-layer start and the table's ends
         n1 = nb[j]
-        q, u = first_layer_start(qb[j], kb[j], n1, half_l2r, half_ld2, lo, lnzmax)
-        qb[j] = q
-        ub[j] = u
         s = st[j]
-        buried = Fhi + n1 * lnzmax < q
-        floor = Flo + n1 * lo >= q
-        root = s == 0 and not buried and not floor
-        st[j] = 1 if (s == 0 and buried) else (2 if (s == 0 and floor) else s)
+        hi = hb[j]
+        q, u = first_layer_start(qb[j], kb[j], n1, half_l2r, half_ld2, lo, hi)
+        one = s == _FIRST or s == _FIRST_D
+        buried = s == _FIRST and Fhi + n1 * lnzmax < q
+        floor = one and Flo + n1 * lo >= q
+        qb[j] = q if one else qb[j]
+        ub[j] = u if one else ub[j]
+        st[j] = _BURIED if buried else (_FLOOR if floor else s)
+        root = (one and not buried and not floor) or s == _SECOND
         sb[j] = math.inf if root else 0.0           # |sb| >= tolerance: still stepping
     for _ in range(_HALLEY_PASSES):
         live = 0
         for j in range(mb):
             u = ub[j]
-            step = abs(sb[j]) >= _HALLEY_TOL
-            un = first_layer_halley(u, nb[j], qb[j], R, dl, lo, lnzmax)
+            step = abs(sb[j]) >= _HALLEY_TOL and st[j] != _SECOND
+            un, cut = first_layer_halley(u, nb[j], qb[j], R, dl, lo, hb[j])
+            d = math.inf if cut else un - u
             ub[j] = un if step else u
-            sb[j] = un - u if step else sb[j]
-            live += 1 if (step and abs(un - u) >= _HALLEY_TOL) else 0
+            sb[j] = d if step else sb[j]
+            live += 1 if (step and abs(d) >= _HALLEY_TOL) else 0
+        if n_second > 0:
+            for j in range(mb):
+                u = ub[j]
+                step = abs(sb[j]) >= _HALLEY_TOL and st[j] == _SECOND
+                un, cut = second_layer_halley(u, n2b[j], k2b[j], pdb[j], dn2b[j], cb[j], R, dl, hb[j], lnzmax)
+                d = math.inf if cut else un - u
+                ub[j] = un if step else u
+                sb[j] = d if step else sb[j]
+                live += 1 if (step and abs(d) >= _HALLEY_TOL) else 0
         if live == 0:
             break
     for j in range(mb):
-        kb[j] = vexp(ub[j])
+        zr[j] = vexp(ub[j])
     for j in range(mb):
         s = st[j]
-        if s == 0:
+        if s == _FIRST or s == _FIRST_D or s == _SECOND:
             if abs(sb[j]) < _HALLEY_TOL:
-                zb[j] = kb[j]
-            else:
+                zb[j] = zr[j]
+            elif s == _FIRST:
                 u, _b = sinkage_first_layer(qb[j], nb[j], ftab, lnzmax)
                 zb[j] = math.exp(u)
-        elif s == 1:
+            else:                                   # the general solve, with the cell's load and width
+                W, b_ = _g(gear, 3, s0 + j), _g(gear, 1, s0 + j)
+                zm, lzm, lnW, lnb, h2r, hd2 = gear_constants(W, b_, R, dl)
+                zb[j], bb[j] = sinkage(W, b_, R, dl, kb[j], nb[j], k2b[j], n2b[j], db[j], zm, lzm, lnW, lnb, h2r, hd2)
+        elif s == _BURIED:
             zb[j] = zmax
             bb[j] = True
-        elif s == 2:
+        elif s == _FLOOR:
             zb[j] = math.exp(lo)
 
 
@@ -190,7 +255,7 @@ def st_scratch():
     B = BLOCK
     return (np.zeros(B), np.zeros(B, np.bool_), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B, np.int64),
             np.zeros(B, np.bool_), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B), np.full(10, np.nan),
-            np.empty((5, B)), np.empty((5, 0)), np.zeros(B), np.zeros(B))
+            np.empty((5, B)), np.empty((5, 0)), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros((7, B)))
 
 
 @jit
@@ -220,7 +285,7 @@ def st_cells_with(scratch, soil, flags, grade, slip, gear, has_power, codes, par
     n = grade.size
     nan = np.nan
     B = BLOCK
-    zb, bb, ub, qb, sb, st, okb, Ab, KLb, mdb, msb, consts, mods_b, no_mods, kb, nb = scratch
+    zb, bb, ub, qb, sb, st, okb, Ab, KLb, mdb, msb, consts, mods_b, no_mods, kb, nb, hb, lay = scratch
     with_terms = codes.size > 0
     mods = mods_b if with_terms else no_mods
     for s0 in range(0, n, B):
@@ -229,7 +294,7 @@ def st_cells_with(scratch, soil, flags, grade, slip, gear, has_power, codes, par
             for j in range(mb):
                 km, na, cm, tm, bull = soil_modifiers(codes, params, cov, s0 + j)
                 mods[0, j], mods[1, j], mods[2, j], mods[3, j], mods[4, j] = km, na, cm, tm, bull
-        _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, kb, nb, consts)
+        _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, consts)
         # forces: pressure, resistance, the traction's patch constants (the design slip in ub)
         for j in range(mb):
             i = s0 + j
@@ -327,8 +392,8 @@ def _motion_block(s0, mb, flags, grade, gear, has_power, gtab, zb, bb, okb, Ab, 
         isimp = flags[1, i]
         A, KL, mu_des, mu_soil = Ab[j], KLb[j], mdb[j], msb[j]
         mu_up = mu_soil + muv + g
-        s_up = operating_slip(mu_up, idz, A, KL, isfirm, fm, fr, mu_des, gtab)
-        out[8, i] = nan if isimp else s_up
+        s_up = nan if isimp else operating_slip(mu_up, idz, A, KL, isfirm, fm, fr, mu_des, gtab)
+        out[8, i] = s_up
         if not has_power:
             for k in range(9, out.shape[0]):
                 out[k, i] = nan

@@ -116,7 +116,7 @@ def sinkage(W, b, R, delta, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r,
             lo = u
         # Halley step (cubic convergence), Newton where its denominator is not safe
         den = 2.0 * df * df - f * ddf
-        tol = 1e-4                                   # Halley: error ~ step^3
+        tol = 1e-6                                   # Halley: error ~ step^3 (1e-4 left 7e-8 beside a stiff layer)
         if df > 0.0 and den > df * df:
             un = u - 2.0 * f * df / den
         else:
@@ -347,6 +347,17 @@ def sinkage_first_layer(lnq, n1, ftab, lnzmax):
 
 
 @jit_inline
+def _bracketed(u, un, lo, hi):
+    """(u', True) halfway from u to the bracket's end where the step un leaves [lo, hi], else
+    (un, False); a NaN stays NaN (the caller's convergence test then fails)."""
+    below = un < lo
+    above = un > hi
+    un = 0.5 * (u + lo) if below else un
+    un = 0.5 * (u + hi) if above else un
+    return un, below or above
+
+
+@jit_inline
 def first_layer_start(c, k1, n1, half_l2r, half_ld2, lo, hi):
     """(ln q, u0) of the first-layer solve, branch-free: ln q = ln(W / (b k1)) (``c`` = ln W - ln b)
     and the smaller of the rigid and deflected closed-form seeds (the module docstring), put
@@ -363,6 +374,8 @@ def first_layer_start(c, k1, n1, half_l2r, half_ld2, lo, hi):
 def first_layer_halley(u, n1, q, R, delta, lo, hi):
     """One Halley step on G(u) = F(u) + n1 u - ln q, F(u) = ln L(e^u) exact (not tabulated), kept in
     [lo, hi]; branch-free, with the SIMD exp and log, so a loop of it over a block vectorises.
+    Returns (u', cut): ``cut`` where the step left the bracket and went halfway to its end
+    instead (such a step is no sign of convergence).
 
     With z = e^u, D = z + delta (below R inside the bracket), L^2 = 2 R D - D^2:
     F' = z (R - D) / L^2 and F'' = F' - z^2 / L^2 - 2 F'^2 (as in :func:`_lncap`). From
@@ -377,9 +390,30 @@ def first_layer_halley(u, n1, q, R, delta, lo, hi):
     f = 0.5 * vlog(L2) + n1 * u - q
     d1 = dF + n1
     d2 = dF - z * z / L2 - 2.0 * dF * dF
-    un = u - 2.0 * f * d1 / (2.0 * d1 * d1 - f * d2)
-    un = lo if un < lo else un                       # (a NaN stays NaN: the caller's check fails)
-    return hi if un > hi else un
+    return _bracketed(u, u - 2.0 * f * d1 / (2.0 * d1 * d1 - f * d2), lo, hi)
+
+
+@jit_inline
+def second_layer_halley(u, n2, k2, pd, dn2, c, R, delta, lo, hi):
+    """One Halley step on G(u) = F(u) + ln p(u) - c for a root below the layer interface at
+    depth d, kept in [lo, hi] (lo = ln d); branch-free, and returning (u', cut), as
+    :func:`first_layer_halley`.
+
+    p(u) = k1 d^n1 + k2 (z^n2 - d^n2) (``pd`` = k1 d^n1, ``dn2`` = d^n2, z = e^u), c = ln W - ln b;
+    with q = k2 n2 z^n2 / p: G' = F' + q and G'' = F'' + q (n2 - q) (as in :func:`_lncap`).
+    """
+    z = vexp(u)
+    D = z + delta
+    D = D if D < R else R
+    L2 = 2.0 * R * D - D * D
+    dF = z * (R - D) / L2
+    zn2 = vexp(n2 * u)
+    p = pd + k2 * (zn2 - dn2)
+    q = k2 * n2 * zn2 / p
+    f = 0.5 * vlog(L2) + vlog(p) - c
+    d1 = dF + q
+    d2 = dF - z * z / L2 - 2.0 * dF * dF + q * (n2 - q)
+    return _bracketed(u, u - 2.0 * f * d1 / (2.0 * d1 * d1 - f * d2), lo, hi)
 
 
 @jit
@@ -388,6 +422,8 @@ def inverse_mobilisation(y, gtab):
     steps from x0 = 2y(1 - 0.4y)/(1 - y)."""
     if y <= 0.0:
         return 0.0
+    if y != y:                                   # (not 30 Halley steps on a NaN)
+        return y
     if y <= _G_TABLE_MAX_Y:
         m = (gtab.size // 2) - 1
         s = y * m
