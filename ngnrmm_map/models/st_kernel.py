@@ -7,11 +7,14 @@ solvers of :mod:`ngnrmm_map.physics.solvers`, with the extension terms of
 :mod:`ngnrmm_map.models.terms` applied inside the cell. It runs without the GIL, so dask's
 threaded scheduler uses every core.
 
-Cells go in blocks of :data:`BLOCK`; within a block the sinkage is solved in passes over its cells
-(seeds, two Newton steps on the tabulated contact length, the check), then the forces, then the
-slips, speeds and GO: within a pass the cells are independent, so the CPU overlaps their look-ups
-and divisions instead of waiting on one cell's chain. No warm start crosses cells: a cell's result
-depends on that cell only, so outputs do not depend on chunking or scheduler.
+Cells go in blocks of :data:`BLOCK`; within a block the work goes in passes over its cells: the
+sinkage (placing each root, then Halley steps for all the block's roots at once), the forces, the
+soil's traction at the design slip, then the slips, speeds and GO. Within a pass the cells are
+independent: the branch-free passes (sinkage steps, traction) compile to SIMD lanes (8 cells per
+AVX-512 instruction, with the exp, log and expm1 of :mod:`ngnrmm_map.physics.vmath`), and in
+the others the CPU overlaps the cells' look-ups and divisions instead of waiting on one cell's
+chain. No warm start crosses cells and each cell stops iterating at its own converged step: a
+cell's result depends on that cell only, so outputs do not depend on chunking or scheduler.
 
 Array layout (float64 unless said): ``soil`` (9, n or more columns: cells 0..n-1) rows
 :data:`SOIL_ROWS` (tan(phi), not phi); ``flags`` (3, n) bool rows firm, impassable, valid;

@@ -9,8 +9,11 @@ steps inside a bisection bracket; they are tested together against brentq and bi
   z = (W / (b k sqrt(2R)))^(1/(n+1/2)); with tire deflection L ~ sqrt(2 R delta) gives
   z = (W / (b k L))^(1/n). The smaller is an upper start (the true contact is longer than either
   approximation); Halley/Newton steps on ln z with a bisection bracket finish to ~1e-11 in ln z
-  (:func:`sinkage`). For one gear (a map) the contact length is tabulated once
-  (:func:`sinkage_table`) and the first-layer solve needs no exp or log per step.
+  (:func:`sinkage`). For one radius and deflection (a map) a block of cells is solved together
+  (``models.st_kernel``): the closed-form seed, then Halley steps on the exact contact length
+  with the SIMD exp and log (:func:`first_layer_halley`, :func:`second_layer_halley`) in
+  branch-free loops; the per-gear table (:func:`sinkage_table`) decides buried and floor cells
+  by its ends and serves the safeguarded fallback (:func:`sinkage_first_layer`).
 * operating slip: with uniform pressure the traction coefficient is A g(x), x = i L / K,
   g(x) = 1 - (1 - e^-x)/x (:func:`ngnrmm_map.physics.shear.mobilisation`); the slip inverts g by
   a Hermite table of x (1 - y) (:data:`G_TABLE`) and, near y = 1, by Halley steps from
@@ -306,14 +309,6 @@ def first_layer_seed(lnq, n1, ftab, lnzmax):
     if not (lo < u < lnzmax):
         u = 0.5 * (lo + lnzmax)
     return 0, u
-
-
-@jit
-def newton_F(ftab, u, n1, lnq, lo, hi):
-    """One Newton step on G(u) = F(u) + n1 u - ln q with the tabulated F, kept in [lo, hi]."""
-    Fu, dF = _F(ftab, u)
-    un = u - (Fu + n1 * u - lnq) / (dF + n1)
-    return min(max(un, lo), hi)
 
 
 @jit

@@ -37,6 +37,9 @@ SOIL_ROWS = 10
 SD_ROWS = 5
 _KPA = 1.0e3
 _RAD = math.pi / 180.0
+#: cells per pass of the soil kernel (its scratch: tan(phi_ss) from a row or NaN, phi_ss, the
+#: same of phi_rs, tan(phi); 5 x 512 floats)
+_SUB_BLOCK = 512
 
 
 def tables(db):
@@ -108,13 +111,24 @@ def soil_kernel(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b):
     interpolated friction angles are taken after the cells' pass, in one loop over the cells
     that compiles to SIMD lanes (:func:`~ngnrmm_map.physics.vmath.vtan`).
     """
+    n = cls.size
+    B = _SUB_BLOCK
+    ang = np.empty((5, min(n, B)))
+    for s0 in range(0, n, B):
+        e = min(s0 + B, n)
+        _soil_cells(cls[s0:e], w[s0:e], rho[s0:e], temp[s0:e], depth[s0:e], sargs, tan_phi, out_f[:, s0:e],
+                    out_b[:, s0:e], ang)
+
+
+@jit
+def _soil_cells(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b, ang):
+    """:func:`soil_kernel` on at most :data:`_SUB_BLOCK` cells, with the scratch ``ang``."""
     (rows, slot_of_code, start, count, smin, smax, gs_cls, width, lug, bernstein, second_layer, frozen_below,
      beh_water, beh_rock, beh_urban, zref, s_tol, has_sd) = sargs
     nan = np.nan
     with_sd = out_f.shape[0] >= SOIL_ROWS + SD_ROWS
     f = min(max(lug, 0.0), 1.0)
     lnzref = math.log(zref)
-    ang = np.empty((5, cls.size))                 # per cell: tan(phi_ss) from a row or NaN, phi_ss, the same rs, tan(phi)
     for i in range(cls.size):
         code = cls[i]
         slot = slot_of_code[code] if 0 <= code < 256 else -1
