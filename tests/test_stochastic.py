@@ -90,6 +90,56 @@ def test_block_draws_are_the_scalar_draws_bit_for_bit():
         assert got == want
 
 
+def test_block_parameter_draws_are_each_parameters_own_draw():
+    """The block's database draws (SIMD candidates, then the rejected ones redrawn) against each
+    parameter drawn alone: the truncated normals (n, c, tan phi) bit for bit with
+    ``truncated_normal``; k and K log-normal with the row's mean and sd to 2e-15 (the SIMD exp and
+    log, 1 ulp each, and the exponent's error carried by exp); blank sds leave the mean and flag the cell; one-layer soils copy k and n to the second
+    layer; cells not drawn are untouched."""
+    import math
+    from ngnrmm_map.models.stochastic import _TAN60, _draw_parameters
+    rng = np.random.default_rng(8)
+    m, seed, s = 256, 5, 0
+    keys = np.arange(1000, 1000 + m, dtype=np.uint64)
+    f = np.empty((15, m))
+    f[0], f[7] = 10 ** rng.uniform(4, 7, m), rng.uniform(0.005, 0.04, m)                # k, K
+    f[1], f[5], f[6] = rng.uniform(0.1, 1.5, m), rng.uniform(0, 8e3, m), rng.uniform(0.2, 1.2, m)
+    f[2], f[3], f[4] = f[0] * 3, f[1] + 0.2, np.where(rng.random(m) < 0.5, math.inf, 0.3)
+    f[10], f[11], f[12] = rng.uniform(0, 0.6, m), f[0] * rng.uniform(0, 0.8, m), rng.uniform(0, 6e3, m)
+    f[13], f[14] = rng.uniform(0, 12, m), f[7] * rng.uniform(0, 0.5, m)
+    f[10, ::17] = np.nan                                   # a blank std
+    f[12, 5::23] = 0.0                                      # no spread: not drawn
+    draw = rng.random(m) < 0.9
+    z = np.empty((5, m))
+    p = np.empty(m)
+    for v in range(5):
+        normals(seed, keys, 0, m, s, 2 + v, False, p, z[v])
+    before = f.copy()
+    nostd = np.zeros(m)
+    _draw_parameters(f, m, draw, z, np.empty((9, m)), seed, keys, 0, s, nostd)
+    rejected = 0
+    for j in range(m):
+        b, key = before[:, j], int(keys[j])
+        if not draw[j]:
+            assert np.array_equal(f[:, j], b, equal_nan=True) and nostd[j] == 0
+            continue
+        want_n = truncated_normal(b[1], b[10], 0.05, 5.0, seed, key, s, 2) if b[10] > 0 else b[1]
+        want_c = truncated_normal(b[5], b[12], 0.0, math.inf, seed, key, s, 4) if b[12] > 0 else b[5]
+        sdt = (b[13] * (math.pi / 180.0)) * (1.0 + b[6] * b[6])
+        want_t = truncated_normal(b[6], sdt, 0.0, _TAN60, seed, key, s, 5) if b[13] > 0 else b[6]
+        rejected += (want_n != b[1] + b[10] * z[0, j]) and b[10] > 0
+        assert (f[1, j], f[5, j], f[6, j]) == (want_n, want_c, want_t)
+        for row, sd_row, zr in ((0, 11, z[1, j]), (7, 14, z[4, j])):
+            r = b[sd_row] / b[row]
+            s2 = math.log(1.0 + r * r)
+            want = b[row] * math.exp(math.sqrt(s2) * zr - 0.5 * s2) if b[sd_row] > 0 else b[row]
+            assert f[row, j] == pytest.approx(want, rel=2e-15)
+        one = b[4] == math.inf
+        assert (f[2, j], f[3, j]) == ((f[0, j], f[1, j]) if one else (b[2], b[3]))
+        assert nostd[j] == (1.0 if np.isnan(b[10:15]).any() else 0.0)
+    assert rejected > 5 and nostd.sum() > 5                # both rare paths taken
+
+
 @pytest.mark.parametrize("m", [1, 2, 3, 7, 100, 256, 257, 400])
 def test_percentiles_are_the_sorted_samples_interpolation(m):
     # sorting by counted ranks (m <= 256) and the sort beyond give the same bits as interpolating the

@@ -33,7 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..physics._law import jit
+from ..physics._law import jit, jit_inline
+from ..physics.vmath import vexp, vlog
 from ..soil.kernel import SD_ROWS, SOIL_ROWS, soil_kernel
 from .random import key_runs, normals, truncated_from
 from .st_kernel import st_cells_with, st_scratch
@@ -47,6 +48,7 @@ BLOCK = 256
 CORRELATION = {"cell": 0, "class": 1, "polygon": 2, "tile": 3}
 _W_LO, _W_HI = 0.1, 1000.0
 _TAN60 = math.tan(math.radians(60.0))
+_RAD = math.pi / 180.0
 
 
 @dataclass(frozen=True)
@@ -72,52 +74,89 @@ class Uncertainty:
         return out
 
 
-@jit
+@jit_inline
 def _lognormal(mean, sd, z):
-    """mean x exp(sigma z - sigma^2/2), sigma^2 = ln(1 + (sd/mean)^2): log-normal with that mean and sd."""
-    if not (sd > 0.0 and mean > 0.0):
-        return mean
-    s2 = math.log(1.0 + (sd / mean) ** 2)
-    return mean * math.exp(math.sqrt(s2) * z - 0.5 * s2)
+    """mean x exp(sigma z - sigma^2/2), sigma^2 = ln(1 + (sd/mean)^2): log-normal with that mean
+    and sd (``mean`` itself where sd or mean is not positive); branch-free, with the SIMD exp and
+    log, so a loop over it vectorises."""
+    r = sd / mean
+    s2 = vlog(1.0 + r * r)
+    v = mean * vexp(math.sqrt(s2) * z - 0.5 * s2)
+    return v if ((sd > 0.0) & (mean > 0.0)) else mean
 
 
 @jit
-def _draw_parameters(f, j, z, seed, key, s):
-    """Draw the ST parameters of column j of the soil rows ``f`` in place, from the first draws
-    ``z`` (rows: variables n, k, c, phi, K; :func:`~ngnrmm_map.models.random.normals`); True if
-    a std is missing."""
-    missing = False
-    one_layer = f[4, j] == math.inf
-    sd = f[10, j]
-    if sd > 0.0:
-        f[1, j] = truncated_from(f[1, j], sd, 0.05, 5.0, z[0, j], seed, key, s, 2)
-    elif sd != sd:
-        missing = True
-    sd = f[11, j]
-    if sd > 0.0:
-        f[0, j] = _lognormal(f[0, j], sd, z[1, j])
-    elif sd != sd:
-        missing = True
-    if one_layer:
-        f[2, j] = f[0, j]
-        f[3, j] = f[1, j]
-    sd = f[12, j]
-    if sd > 0.0:
-        f[5, j] = truncated_from(f[5, j], sd, 0.0, math.inf, z[2, j], seed, key, s, 4)
-    elif sd != sd:
-        missing = True
-    sd = f[13, j]
-    if sd > 0.0:                 # tan(phi), its sd from phi's by the delta method: sd_phi (1 + tan^2 phi)
-        t = f[6, j]
-        f[6, j] = truncated_from(t, math.radians(sd) * (1.0 + t * t), 0.0, _TAN60, z[3, j], seed, key, s, 5)
-    elif sd != sd:
-        missing = True
-    sd = f[14, j]
-    if sd > 0.0:
-        f[7, j] = _lognormal(f[7, j], sd, z[4, j])
-    elif sd != sd:
-        missing = True
-    return missing
+def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
+    """Draw the ST parameters of the block's columns j < m of the soil rows ``f`` in place, where
+    ``draw[j]``, from the first draws ``z`` (rows: variables n, k, c, phi, K;
+    :func:`~ngnrmm_map.models.random.normals`); at sample 0, ``nostd[j]`` = 1 where a std is missing.
+
+    Three passes: every column's values from its first draws into the scratch ``dr`` (9 rows:
+    n, k, k2, n2, c, tan(phi), K, a std missing, the rejected draws), branch-free (SIMD lanes:
+    the two log-normals' exp and log, the truncated normals' first draw kept where it lies within
+    the bounds); their copy into ``f``; then, for the few cells where a truncated normal's first
+    draw was rejected (bits 1 n, 2 c, 4 tan(phi)), :func:`truncated_from` (the later draws: the
+    same value as drawing it whole). ``f`` is not read and written in one loop (LLVM could not
+    show that the stores do not alias the loads, and the loop would stay scalar).
+    """
+    for j in range(m):
+        # (& and | rather than and/or: no short-circuit branches, so the loop vectorises)
+        d = draw[j]
+        n, sn = f[1, j], f[10, j]
+        c, sc = f[5, j], f[12, j]
+        t, st = f[6, j], f[13, j]
+        xn = n + sn * z[0, j]
+        xc = c + sc * z[2, j]
+        xt = t + (st * _RAD) * (1.0 + t * t) * z[3, j]
+        xk = _lognormal(f[0, j], f[11, j], z[1, j])
+        xK = _lognormal(f[7, j], f[14, j], z[4, j])
+        dr[0, j] = xn if (d & (sn > 0.0) & (0.05 <= xn) & (xn <= 5.0)) else n
+        dr[1, j] = xk if d else f[0, j]
+        dr[4, j] = xc if (d & (sc > 0.0) & (xc >= 0.0)) else c
+        dr[5, j] = xt if (d & (st > 0.0) & (0.0 <= xt) & (xt <= _TAN60)) else t
+        dr[6, j] = xK if d else f[7, j]
+    # (apart from the loop above: with more stores in one loop LLVM needs more checks that they
+    # do not alias the loads than it makes, and the loop stays scalar)
+    for j in range(m):
+        d = draw[j]
+        n, sn = f[1, j], f[10, j]
+        c, sc = f[5, j], f[12, j]
+        t, st = f[6, j], f[13, j]
+        xn = n + sn * z[0, j]
+        xc = c + sc * z[2, j]
+        xt = t + (st * _RAD) * (1.0 + t * t) * z[3, j]
+        one = d & (f[4, j] == math.inf)
+        dr[2, j] = dr[1, j] if one else f[2, j]
+        dr[3, j] = dr[0, j] if one else f[3, j]
+        missing = d & ((sn != sn) | (f[11, j] != f[11, j]) | (sc != sc) | (st != st) | (f[14, j] != f[14, j]))
+        dr[7, j] = 1.0 if missing else 0.0
+        dr[8, j] = (1.0 if (d & (sn > 0.0) & ((xn < 0.05) | (xn > 5.0) | (xn != xn))) else 0.0) + \
+            (2.0 if (d & (sc > 0.0) & (not xc >= 0.0)) else 0.0) + \
+            (4.0 if (d & (st > 0.0) & ((xt < 0.0) | (xt > _TAN60) | (xt != xt))) else 0.0)
+    for j in range(m):
+        f[1, j] = dr[0, j]
+        f[0, j] = dr[1, j]
+        f[2, j] = dr[2, j]
+        f[3, j] = dr[3, j]
+        f[5, j] = dr[4, j]
+        f[6, j] = dr[5, j]
+        f[7, j] = dr[6, j]
+    for j in range(m):
+        if dr[7, j] != 0.0 and s == 0:
+            nostd[j] = 1.0
+        fix = int(dr[8, j])
+        if fix == 0:
+            continue
+        key = keys[s0 + j]
+        if fix & 1:                             # rejected first draws: f still holds the mean
+            f[1, j] = truncated_from(f[1, j], f[10, j], 0.05, 5.0, z[0, j], seed, key, s, 2)
+            if f[4, j] == math.inf:
+                f[3, j] = f[1, j]
+        if fix & 2:
+            f[5, j] = truncated_from(f[5, j], f[12, j], 0.0, math.inf, z[2, j], seed, key, s, 4)
+        if fix & 4:                             # tan(phi), its sd from phi's by the delta method
+            t = f[6, j]
+            f[6, j] = truncated_from(t, (f[13, j] * _RAD) * (1.0 + t * t), 0.0, _TAN60, z[3, j], seed, key, s, 5)
 
 
 #: the percentiles a stochastic map reports
@@ -196,6 +235,8 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     zw = np.empty(B)
     zr = np.empty(B)
     zd = np.empty((5, B if database else 0))
+    dr = np.empty((9, B if database else 0))
+    draw_p = np.zeros(B, np.bool_)
     wsd_b = np.empty(B)
     rsd_b = np.empty(B)
     hi_b = np.empty(B)
@@ -234,21 +275,29 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             if database:
                 for v in range(5):
                     normals(seed, keys, s0, m, s, 2 + v, runs, pb, zd[v])
+            for j in range(m):              # the first draws (SIMD lanes), then the few rejected
+                ws[j] = w[s0 + j] + wsd_b[j] * zw[j]
+                rs[j] = rho[s0 + j] + rsd_b[j] * zr[j]
             for j in range(m):
                 i = s0 + j
-                key = keys[i]
-                ws[j] = truncated_from(w[i], wsd_b[j], _W_LO, _W_HI, zw[j], seed, key, s, 0) if w[i] == w[i] else w[i]
-                r = rho[i]
-                rs[j] = truncated_from(r, rsd_b[j], rho_lo, hi_b[j], zr[j], seed, key, s, 1) if draw_b[j] else r
+                wi, ri, x, y = w[i], rho[i], ws[j], rs[j]
+                if not (wi == wi and wsd_b[j] > 0.0):
+                    ws[j] = wi
+                elif not (_W_LO <= x <= _W_HI):
+                    ws[j] = truncated_from(wi, wsd_b[j], _W_LO, _W_HI, zw[j], seed, keys[i], s, 0)
+                if not (draw_b[j] and rsd_b[j] > 0.0):
+                    rs[j] = ri
+                elif not (rho_lo <= y <= hi_b[j]):
+                    rs[j] = truncated_from(ri, rsd_b[j], rho_lo, hi_b[j], zr[j], seed, keys[i], s, 1)
             soil_kernel(cls[s0:s0 + m], ws[:m], rs[:m], temp[s0:s0 + m], depth[s0:s0 + m], sargs, True, f[:, :m],
                         fb[:, :m])
             for j in range(m):
                 flags[0, j] = fb[0, j]
                 flags[1, j] = fb[1, j]
                 flags[2, j] = fb[2, j] and math.isfinite(gf[j])
-                if database and flags[2, j] and not fb[0, j] and not fb[1, j] and f[0, j] == f[0, j]:
-                    if _draw_parameters(f, j, zd, seed, keys[s0 + j], s) and s == 0:
-                        nostd[j] = 1.0
+                draw_p[j] = database and flags[2, j] and not fb[0, j] and not fb[1, j] and f[0, j] == f[0, j]
+            if database:
+                _draw_parameters(f, m, draw_p, zd, dr, seed, keys, s0, s, nostd)
             if with_terms:
                 fill_covariates(cov, m, slip[0], pass_number, f[9], ws, gf)
             gb = gear if gear.ndim == 1 else gear[:, s0:s0 + m]           # per-cell gear: the block's columns
