@@ -269,9 +269,19 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             r = rho[i]
             draw_b[j] = r == r and r < hi
         runs = key_runs(keys, s0, m)
+        w_drawn, r_drawn = False, False             # no deviates where no cell of the block has a spread
+        for j in range(m):
+            w_drawn |= wsd_b[j] > 0.0
+            r_drawn |= draw_b[j] and rsd_b[j] > 0.0
+        if not w_drawn:
+            zw[:m] = 0.0
+        if not r_drawn:
+            zr[:m] = 0.0
         for s in range(N):
-            normals(seed, keys, s0, m, s, 0, runs, pb, zw)
-            normals(seed, keys, s0, m, s, 1, runs, pb, zr)
+            if w_drawn:
+                normals(seed, keys, s0, m, s, 0, runs, pb, zw)
+            if r_drawn:
+                normals(seed, keys, s0, m, s, 1, runs, pb, zr)
             if database:
                 for v in range(5):
                     normals(seed, keys, s0, m, s, 2 + v, runs, pb, zd[v])
