@@ -85,6 +85,16 @@ def _lognormal(mean, sd, z):
     return v if ((sd > 0.0) & (mean > 0.0)) else mean
 
 
+@jit_inline
+def _first_draws(f, z, j):
+    """(mean, sd, mean + sd z) of n, c and tan(phi) of column j (tan(phi)'s sd from phi's by the
+    delta method: sd_phi (1 + tan^2 phi)): each truncated normal's first draw."""
+    n, sn = f[1, j], f[10, j]
+    c, sc = f[5, j], f[12, j]
+    t, st = f[6, j], f[13, j]
+    return n, sn, n + sn * z[0, j], c, sc, c + sc * z[2, j], t, st, t + (st * _RAD) * (1.0 + t * t) * z[3, j]
+
+
 @jit
 def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
     """Draw the ST parameters of the block's columns j < m of the soil rows ``f`` in place, where
@@ -102,12 +112,7 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
     for j in range(m):
         # (& and | rather than and/or: no short-circuit branches, so the loop vectorises)
         d = draw[j]
-        n, sn = f[1, j], f[10, j]
-        c, sc = f[5, j], f[12, j]
-        t, st = f[6, j], f[13, j]
-        xn = n + sn * z[0, j]
-        xc = c + sc * z[2, j]
-        xt = t + (st * _RAD) * (1.0 + t * t) * z[3, j]
+        n, sn, xn, c, sc, xc, t, st, xt = _first_draws(f, z, j)
         xk = _lognormal(f[0, j], f[11, j], z[1, j])
         xK = _lognormal(f[7, j], f[14, j], z[4, j])
         dr[0, j] = xn if (d & (sn > 0.0) & (0.05 <= xn) & (xn <= 5.0)) else n
@@ -119,12 +124,7 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
     # do not alias the loads than it makes, and the loop stays scalar)
     for j in range(m):
         d = draw[j]
-        n, sn = f[1, j], f[10, j]
-        c, sc = f[5, j], f[12, j]
-        t, st = f[6, j], f[13, j]
-        xn = n + sn * z[0, j]
-        xc = c + sc * z[2, j]
-        xt = t + (st * _RAD) * (1.0 + t * t) * z[3, j]
+        n, sn, xn, c, sc, xc, t, st, xt = _first_draws(f, z, j)
         one = d & (f[4, j] == math.inf)
         dr[2, j] = dr[1, j] if one else f[2, j]
         dr[3, j] = dr[0, j] if one else f[3, j]
