@@ -1,4 +1,5 @@
-"""Quicklook PNG of a run's main outputs (read back from the written GeoTIFFs, decimated)."""
+"""Quicklook PNG of a run's main outputs (read back from the written GeoTIFFs, decimated): GO/NOGO,
+speed made good, the limiting factor and, for a stochastic run, P(GO)."""
 
 from __future__ import annotations
 
@@ -41,11 +42,13 @@ def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None
     go, b, crs = read_small(folder / "go_nogo.tif")
     smg, _, _ = read_small(folder / "speed_made_good_kph.tif")
     lf, _, _ = read_small(folder / "limiting_factor.tif")
+    stochastic = (folder / "p_go.tif").exists()
     ext = (b.left, b.right, b.bottom, b.top)
-    fig = Figure(figsize=(16, 5.2))
+    fig = Figure(figsize=(21 if stochastic else 16, 5.2))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, 3)
-    fig.subplots_adjust(left=0.05, right=0.93, bottom=0.1, top=0.88, wspace=0.5)
+    axes = fig.subplots(1, 4 if stochastic else 3)
+    fig.subplots_adjust(left=0.04 if stochastic else 0.05, right=0.95 if stochastic else 0.93, bottom=0.1, top=0.88,
+                        wspace=0.5)
     cm = ListedColormap([GO_CLASSES[0][1], GO_CLASSES[1][1]])
     im = axes[0].imshow(go, cmap=cm, vmin=-0.5, vmax=1.5, extent=ext, interpolation="nearest")
     cb = fig.colorbar(im, ax=axes[0], ticks=[0, 1], shrink=0.8)
@@ -68,6 +71,12 @@ def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None
     cb = fig.colorbar(im, ax=axes[2], ticks=range(len(keys)), shrink=0.8)
     cb.ax.set_yticklabels([LIMITING_FACTORS[k] for k in keys])
     axes[2].set_title("limiting factor")
+    if stochastic:
+        p, _, _ = read_small(folder / "p_go.tif")
+        im = axes[3].imshow(p, cmap=colormaps["RdYlGn"], vmin=0.0, vmax=1.0, extent=ext, interpolation="nearest")
+        fig.colorbar(im, ax=axes[3], label="fraction of samples GO", shrink=0.8)
+        pm = float(np.ma.mean(p)) if p.count() else float("nan")
+        axes[3].set_title(f"P(GO) (mean {pm:.3f})")
     where = crs.to_string() if crs else "no CRS"
     for ax in axes:
         ax.set_xlabel(f"easting [m], {where}")
@@ -79,5 +88,6 @@ def write_quicklook(folder: Path, png: Path, title: str = "", run_id: str | None
     fig.savefig(png, dpi=90, metadata={"run_id": run_id} if run_id else None)
 
 
-#: the outputs the quicklook reads (the run draws it once these three are COGs)
-DRAWN = ("go_nogo.tif", "speed_made_good_kph.tif", "limiting_factor.tif")
+#: the outputs the quicklook reads (the run draws it once those it writes are COGs; P(GO) for a
+#: stochastic run)
+DRAWN = ("go_nogo.tif", "speed_made_good_kph.tif", "limiting_factor.tif", "p_go.tif")

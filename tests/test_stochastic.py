@@ -273,6 +273,24 @@ def test_cli_samples_flag_and_manifest(tmp_path):
     assert m["run_id"] in (tmp_path / "o" / "p_go.qml").read_text()
 
 
+def test_stochastic_quicklook_adds_the_p_go_panel(tmp_path):
+    """A stochastic run's quicklook has a fourth panel, P(GO) (the figure 21 inches wide at 90 dpi
+    against 16 for three panels); its pixels are the RdYlGn ramp's (red at P(GO) 0, green at 1)."""
+    from PIL import Image
+    cfg = make_theatre(tmp_path / "t")
+    for name, extra in (("det", []), ("sto", ["--samples", 6])):
+        r = _cli("run", cfg, "--out", tmp_path / name, "--quiet", *extra)
+        assert r.exit_code == 0, r.output
+    det, sto = (Image.open(tmp_path / n / "quicklook.png") for n in ("det", "sto"))
+    assert det.size[0] == 16 * 90 and sto.size[0] == 21 * 90
+    right = np.asarray(sto.convert("RGB"))[:, int(0.78 * sto.size[0]):int(0.92 * sto.size[0])]
+    from matplotlib import colormaps
+    ends = (np.array(colormaps["RdYlGn"](0.0)[:3]) * 255, np.array(colormaps["RdYlGn"](1.0)[:3]) * 255)
+    px = right.reshape(-1, 3).astype(float)
+    near = [(np.abs(px - e).max(axis=1) < 40).mean() for e in ends]
+    assert min(near) > 0.005, near                    # the panel holds both NOGO-red and GO-green cells
+
+
 def test_predict_samples_adds_columns_and_matches_the_map_cells(tmp_path):
     n, N = 30, 20
     cells = _cells(n, seed=6)
