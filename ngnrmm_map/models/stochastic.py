@@ -102,7 +102,7 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
     :func:`~ngnrmm_map.models.random.normals`); at sample 0, ``nostd[j]`` = 1 where a std is missing.
 
     Three passes: every column's values from its first draws into the scratch ``dr`` (9 rows:
-    n, k, k2, n2, c, tan(phi), K, a std missing, the rejected draws), branch-free (SIMD lanes:
+    n, k, one layer, -, c, tan(phi), K, a std missing, the rejected draws), branch-free (SIMD lanes:
     the two log-normals' exp and log, the truncated normals' first draw kept where it lies within
     the bounds); their copy into ``f``; then, for the few cells where a truncated normal's first
     draw was rejected (bits 1 n, 2 c, 4 tan(phi)), :func:`truncated_from` (the later draws: the
@@ -125,22 +125,22 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
     for j in range(m):
         d = draw[j]
         n, sn, xn, c, sc, xc, t, st, xt = _first_draws(f, z, j)
-        one = d & (f[4, j] == math.inf)
-        dr[2, j] = dr[1, j] if one else f[2, j]
-        dr[3, j] = dr[0, j] if one else f[3, j]
+        dr[2, j] = 1.0 if (d & (f[4, j] == math.inf)) else 0.0    # one layer: k2, n2 follow k, n
         missing = d & ((sn != sn) | (f[11, j] != f[11, j]) | (sc != sc) | (st != st) | (f[14, j] != f[14, j]))
         dr[7, j] = 1.0 if missing else 0.0
         dr[8, j] = (1.0 if (d & (sn > 0.0) & ((xn < 0.05) | (xn > 5.0) | (xn != xn))) else 0.0) + \
             (2.0 if (d & (sc > 0.0) & (not xc >= 0.0)) else 0.0) + \
             (4.0 if (d & (st > 0.0) & ((xt < 0.0) | (xt > _TAN60) | (xt != xt))) else 0.0)
     for j in range(m):
+        one = dr[2, j] != 0.0
         f[1, j] = dr[0, j]
         f[0, j] = dr[1, j]
-        f[2, j] = dr[2, j]
-        f[3, j] = dr[3, j]
         f[5, j] = dr[4, j]
         f[6, j] = dr[5, j]
         f[7, j] = dr[6, j]
+        if one:
+            f[2, j] = dr[1, j]
+            f[3, j] = dr[0, j]
     for j in range(m):
         if dr[7, j] != 0.0 and s == 0:
             nostd[j] = 1.0
