@@ -63,6 +63,10 @@ _firm_mu = firm_surface_traction_coef.scalar
 _slope_t = traction_limited_slope_pct.scalar
 _track_z = track_sinkage.scalar
 _UNIFORM, _ROAD_WHEELS = 1.0, 2.0
+# cos and sin of the headings k 45 deg, exact where they are 0 or +-1 and equal where they are
+# equal (so the speeds are symmetric about the fall line, and level across it, bit for bit)
+_HEAD_COS = np.array([1.0, math.sqrt(0.5), 0.0, -math.sqrt(0.5), -1.0, -math.sqrt(0.5), 0.0, math.sqrt(0.5)])
+_HEAD_SIN = np.array([0.0, math.sqrt(0.5), 1.0, math.sqrt(0.5), 0.0, -math.sqrt(0.5), -1.0, -math.sqrt(0.5)])
 
 
 @jit
@@ -428,7 +432,8 @@ def _motion_block(s0, mb, flags, grade, gear, has_power, gtab, zb, bb, okb, Ab, 
         lf[i] = code
         if headings:
             P, eta, weight, vx, vn = _g(gear, 10, i), _g(gear, 11, i), W * 2.0 * Na, _g(gear, 12, i), _g(gear, 13, i)
-            for k in range(8):
-                gk = g * math.cos(aspect[i] - k * (math.pi / 4.0))
+            ca, sa = math.cos(aspect[i]), math.sin(aspect[i])
+            for k in range(8):                      # G cos(aspect - k 45 deg), by the angle difference
+                gk = g * (ca * _HEAD_COS[k] + sa * _HEAD_SIN[k])
                 sk = operating_slip(mu_soil + muv + gk, idz, A, KL, isfirm, fm, fr, mu_des, gtab)
                 hs[k, i] = heading_speed(mu_soil, muv, gk, mu_des, sk, sinks, P, eta, weight, vx, vn)
