@@ -119,3 +119,27 @@ def test_expm1_special_values():
     x = np.array([0.0, 1e-300, -1e-300, 5e-324, -800.0, 710.0, np.inf, -np.inf, np.nan])
     with np.errstate(all="ignore"):
         np.testing.assert_array_equal(_run(_loop_expm1, x), np.expm1(x))
+
+
+def test_the_kernels_block_passes_vectorise():
+    """The block passes that call them (the sinkage's Halley steps, the parameter draws) compile
+    to packed divisions: an edit that made a pass scalar again (a short-circuit `and`, a loop that
+    reads what it writes, a nested call not inlined) would fail here, not only in `make bench`.
+    The functions are compiled afresh (the cached machine code cannot be inspected)."""
+    import platform
+    if platform.machine() not in ("x86_64", "AMD64"):
+        pytest.skip("machine code checked on x86 only")
+    from ngnrmm_map.models import st_kernel, stochastic
+    B = 256
+    roots = njit(nogil=True, error_model="numpy")(st_kernel._block_roots.py_func)
+    ftab = np.zeros(4 + 2 * 2049 + 4 + 65 * 513)
+    ftab[3] = 2048
+    z = np.zeros(B)
+    roots(0, B, np.ones(16), ftab, z, np.zeros(B, np.bool_), z.copy(), z.copy(), z.copy(), np.zeros(B, np.int64),
+          z.copy(), z.copy(), z.copy(), np.zeros((7, B)), np.zeros(10))
+    draws = njit(nogil=True, error_model="numpy")(stochastic._draw_parameters.py_func)
+    draws(np.ones((15, B)), B, np.ones(B, np.bool_), np.zeros((5, B)), np.zeros((9, B)), 0,
+          np.arange(B, dtype=np.uint64), 0, 0, np.zeros(B))
+    # the Halley steps' divisions, the log-normals' square roots: packed only where the loop is
+    assert "divpd" in next(iter(roots.inspect_asm().values()))
+    assert "sqrtpd" in next(iter(draws.inspect_asm().values()))
