@@ -87,7 +87,7 @@ def _mu_t(i, A, KL, firm, fmu, fref):
 
 
 #: Halley passes over a block before its cells still iterating go to the safeguarded solves
-_HALLEY_PASSES = 6
+_HALLEY_PASSES = 12
 #: a Halley step below this leaves an error ~ step^3, below 1e-15 in ln z
 _HALLEY_TOL = 1e-5
 # block sinkage status (st): a first-layer root below z_max (0) or below a layer interface (7), a
