@@ -162,6 +162,30 @@ def test_percentiles_are_the_sorted_samples_interpolation(m):
         np.testing.assert_allclose(res, np.percentile(v, [10, 50, 90]), rtol=1e-12)
 
 
+@pytest.mark.parametrize("N", [1, 2, 3, 7, 20, 33, 100, 256])
+def test_block_percentiles_are_each_cells_percentiles(N):
+    """The sample pass's percentiles of a block's cells, sorted together by the network, equal each
+    cell's own (`_percentiles`, itself checked against the sorted interpolation above), bit for
+    bit, with ties (NOGO zeros, speeds at the maximum) and distinct values."""
+    from ngnrmm_map.models.stochastic import _percentiles_columns
+    rng = np.random.default_rng(N)
+    m = 200
+    v = rng.uniform(0, 80, (N, m))
+    v[rng.random((N, m)) < 0.3] = 0.0
+    v[rng.random((N, m)) < 0.2] = 80.0
+    v[:, :10] = 0.0                                        # every sample equal
+    P = 1 << max(0, (N - 1).bit_length())
+    x = np.empty((P, 256))
+    x[:N, :m] = v
+    res = np.empty((3, 256))
+    ranks = _percentile_ranks(N)
+    _percentiles_columns(x, N, P, m, ranks, res)
+    for j in range(m):
+        want = np.empty(3)
+        _percentiles(v[:, j].copy(), N, ranks, np.empty(N), want)
+        assert np.array_equal(res[:, j], want), j
+
+
 def test_degenerate_case_is_the_deterministic_map_exactly():
     cells = _cells(3000)
     stack = _map(Uncertainty(samples=7, database=False, correlation="cell"), cells, w_sd=0.0, rho_sd=0.0)

@@ -161,8 +161,8 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
 
 #: the percentiles a stochastic map reports
 _QS = np.array([0.1, 0.5, 0.9])
-#: up to this many samples they are sorted by counting ranks (m^2 compares in SIMD lanes: 4.5 ns a
-#: sample at 20 samples and 10.4 at 100, against numba's sort's ~18 and 24-27); beyond, by a sort
+#: up to this many samples a block's cells are sorted together by a sorting network (SIMD lanes
+#: over the cells, :func:`_sort_columns`); beyond, each cell's samples by a sort
 _RANK_MAX = 256
 
 
@@ -198,6 +198,53 @@ def _percentiles(v, m, ranks, srt, res):
 
 
 @jit
+def _sort_columns(x, P, m):
+    """Sort columns 0..m-1 of x[:P] ascending (P a power of two), all columns at once: a bitonic
+    network (Batcher), whose compare-exchanges are the same for every column, so each runs over
+    the columns in SIMD lanes. (P/2) log2(P) (log2(P) + 1) / 2 compare-exchanges a column: 240
+    at P = 32, 1792 at P = 128, against the m^2 compares of counting ranks."""
+    k = 2
+    while k <= P:
+        h = k // 2
+        while h > 0:
+            for i in range(P):
+                lo_i = i ^ h
+                if lo_i <= i:
+                    continue
+                a_row, b_row = x[i], x[lo_i]
+                if (i & k) == 0:                    # ascending half: the smaller to row i
+                    for c in range(m):
+                        a, b = a_row[c], b_row[c]
+                        a_row[c] = a if a < b else b
+                        b_row[c] = b if a < b else a
+                else:
+                    for c in range(m):
+                        a, b = a_row[c], b_row[c]
+                        a_row[c] = b if a < b else a
+                        b_row[c] = a if a < b else b
+            h //= 2
+        k *= 2
+
+
+@jit
+def _percentiles_columns(x, N, P, m, ranks, res):
+    """:func:`_percentiles` of each column j < m of x[:N] into res[:, j] (the same values), for
+    N <= P, P a power of two: rows N..P-1 are set to +inf, the columns sorted together
+    (:func:`_sort_columns`), and the order statistics read. x is reordered."""
+    for r in range(N, P):
+        for c in range(m):
+            x[r, c] = math.inf
+    _sort_columns(x, P, m)
+    for q in range(_QS.size):
+        h = (N - 1) * _QS[q]
+        lo = int(math.floor(h))
+        ra, rb = x[ranks[2 * q]], x[ranks[2 * q + 1]]
+        for c in range(m):
+            a, b = ra[c], rb[c]
+            res[q, c] = b if lo >= N - 1 else a + (h - lo) * (b - a)
+
+
+@jit
 def _percentile_ranks(m):
     """The order statistics (0-based ranks) each percentile of :data:`_QS` over m values reads:
     floor(h) and the one above it (the last where h is m - 1), h = (m - 1) q."""
@@ -230,7 +277,12 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     gf = np.empty(B)
     ws = np.empty(B)
     rs = np.empty(B)
-    spd = np.empty((B, N))                 # a cell's samples side by side
+    P = 1                                  # the samples' rows, padded to a power of two for the network
+    while P < N:
+        P *= 2
+    by_columns = N <= _RANK_MAX
+    spd = np.empty((P, B)) if by_columns else np.empty((B, N))    # a block's samples: sample-major, or by cell
+    pcs = np.empty((_QS.size, B))
     pb = np.empty(B)
     zw = np.empty(B)
     zr = np.empty(B)
@@ -318,9 +370,14 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
                     ok0[j] = flags[2, j]
                 g = res[13, j]
                 v = res[12, j]
-                spd[j, s] = v if v == v else 0.0
+                if by_columns:
+                    spd[s, j] = v if v == v else 0.0
+                else:
+                    spd[j, s] = v if v == v else 0.0
                 if g == 1.0:
                     ngo[j] += 1.0
+        if by_columns:
+            _percentiles_columns(spd, N, P, m, ranks, pcs)
         for j in range(m):
             c = s0 + j
             if not (ok0[j] and has_power):
@@ -328,7 +385,10 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
                     out[k, c] = np.nan
                 out[4, c] = nostd[j] if ok0[j] else 0.0
                 continue
-            _percentiles(spd[j], N, ranks, srt, pct)
+            if by_columns:
+                pct[0], pct[1], pct[2] = pcs[0, j], pcs[1, j], pcs[2, j]
+            else:
+                _percentiles(spd[j], N, ranks, srt, pct)
             out[0, c] = ngo[j] / N
             out[1, c] = pct[0]
             out[2, c] = pct[1]
