@@ -157,7 +157,7 @@ def test_percentiles_are_the_sorted_samples_interpolation(m):
             want.append(srt[-1] if lo >= m - 1 else srt[lo] + (h - lo) * (srt[lo + 1] - srt[lo]))
         res = np.empty(3)
         ranks = _percentile_ranks(m)
-        _percentiles(v.copy(), m, ranks, np.empty(m), res)
+        _percentiles(v.copy(), m, ranks, res)
         assert res.tolist() == want
         np.testing.assert_allclose(res, np.percentile(v, [10, 50, 90]), rtol=1e-12)
 
@@ -182,7 +182,7 @@ def test_block_percentiles_are_each_cells_percentiles(N):
     _percentiles_columns(x, N, P, m, ranks, res)
     for j in range(m):
         want = np.empty(3)
-        _percentiles(v[:, j].copy(), N, ranks, np.empty(N), want)
+        _percentiles(v[:, j].copy(), N, ranks, want)
         assert np.array_equal(res[:, j], want), j
 
 

@@ -163,37 +163,20 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
 _QS = np.array([0.1, 0.5, 0.9])
 #: up to this many samples a block's cells are sorted together by a sorting network (SIMD lanes
 #: over the cells, :func:`_sort_columns`); beyond, each cell's samples by a sort
-_RANK_MAX = 256
+_NETWORK_MAX = 256
 
 
 @jit
-def _rank_sort(v, m, srt):
-    """srt[:m] = v[:m] in ascending order: each value goes to its rank, the count of the values
-    before it in (value, index) order (ties in index order, as a stable sort puts them)."""
-    for i in range(m):
-        x = v[i]
-        c = 0
-        for k in range(m):
-            y = v[k]
-            c += (y < x) | ((y == x) & (k < i))
-        srt[c] = x
-
-
-@jit
-def _percentiles(v, m, ranks, srt, res):
-    """numpy's default percentiles (linear between order statistics) :data:`_QS` of v[:m] into
-    ``res``; ``ranks`` from :func:`_percentile_ranks`, ``srt`` scratch of at least m (v may be
-    reordered)."""
-    if m <= _RANK_MAX:
-        _rank_sort(v, m, srt)
-        o = srt
-    else:
-        v[:m].sort()
-        o = v
+def _percentiles(v, m, ranks, res):
+    """The percentiles :data:`_QS` (linear between order statistics) of v[:m] into ``res``, by a
+    sort of v[:m] in place; ``ranks`` from :func:`_percentile_ranks`. One cell's samples: the
+    sample pass uses it beyond :data:`_NETWORK_MAX` samples, the tests as the reference of
+    :func:`_percentiles_columns`."""
+    v[:m].sort()
     for q in range(_QS.size):
         h = (m - 1) * _QS[q]
         lo = int(math.floor(h))
-        a, b = o[ranks[2 * q]], o[ranks[2 * q + 1]]
+        a, b = v[ranks[2 * q]], v[ranks[2 * q + 1]]
         res[q] = b if lo >= m - 1 else a + (h - lo) * (b - a)
 
 
@@ -202,7 +185,7 @@ def _sort_columns(x, P, m):
     """Sort columns 0..m-1 of x[:P] ascending (P a power of two), all columns at once: a bitonic
     network (Batcher), whose compare-exchanges are the same for every column, so each runs over
     the columns in SIMD lanes. (P/2) log2(P) (log2(P) + 1) / 2 compare-exchanges a column: 240
-    at P = 32, 1792 at P = 128, against the m^2 compares of counting ranks."""
+    at P = 32, 1792 at P = 128, against the m^2 compares of counting each value's rank."""
     k = 2
     while k <= P:
         h = k // 2
@@ -280,7 +263,7 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     P = 1                                  # the samples' rows, padded to a power of two for the network
     while P < N:
         P *= 2
-    by_columns = N <= _RANK_MAX
+    by_columns = N <= _NETWORK_MAX
     spd = np.empty((P, B)) if by_columns else np.empty((B, N))    # a block's samples: sample-major, or by cell
     pcs = np.empty((_QS.size, B))
     pb = np.empty(B)
@@ -294,7 +277,6 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     hi_b = np.empty(B)
     draw_b = np.zeros(B, np.bool_)
     ranks = _percentile_ranks(N)
-    srt = np.empty(N)
     pct = np.empty(_QS.size)
     ngo = np.zeros(B)
     ok0 = np.zeros(B, np.bool_)
@@ -388,7 +370,7 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             if by_columns:
                 pct[0], pct[1], pct[2] = pcs[0, j], pcs[1, j], pcs[2, j]
             else:
-                _percentiles(spd[j], N, ranks, srt, pct)
+                _percentiles(spd[j], N, ranks, pct)
             out[0, c] = ngo[j] / N
             out[1, c] = pct[0]
             out[2, c] = pct[1]
