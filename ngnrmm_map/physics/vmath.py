@@ -85,6 +85,20 @@ def _split_half_pi():
 
 _PIO2_HI, _PIO2_MID, _PIO2_LO = _split_half_pi()
 _TWO_OVER_PI = 2.0 / math.pi
+# the series' coefficients, highest power first (for :func:`_horner`)
+_EXP_C = tuple(1.0 / math.factorial(k) for k in range(13, 1, -1))        # (e^r - 1 - r) / r^2, to r^11
+_LOG_C = tuple(2.0 / k for k in range(23, 2, -2))                       # (2 atanh(s) - 2 s) / s^3 in s^2
+_SIN_C = tuple((-1.0) ** ((k - 1) // 2) / math.factorial(k) for k in range(17, 2, -2))   # (sin r - r) / r^3 in r^2
+_COS_C = tuple((-1.0) ** (k // 2 + 1) / math.factorial(k) for k in range(18, 3, -2))    # (1 - r^2/2 - cos r) / r^4
+
+
+@jit_inline
+def _horner(x, c):
+    """c[0] x^(n-1) + ... + c[n-1] by Horner's rule (``c`` a tuple of constants)."""
+    p = c[0]
+    for a in c[1:]:
+        p = p * x + a
+    return p
 
 
 @jit_inline
@@ -92,18 +106,7 @@ def _reduce_exp(x):
     """(k, e^r - 1) with x = k ln 2 + r, |r| <= ln 2 / 2 (x within +-746)."""
     k = math.floor(x * _INV_LN2 + 0.5)
     r = (x - k * _LN2_HI) - k * _LN2_LO
-    p = 1.0 / 6227020800.0                     # 1/13!
-    p = p * r + 1.0 / 479001600.0
-    p = p * r + 1.0 / 39916800.0
-    p = p * r + 1.0 / 3628800.0
-    p = p * r + 1.0 / 362880.0
-    p = p * r + 1.0 / 40320.0
-    p = p * r + 1.0 / 5040.0
-    p = p * r + 1.0 / 720.0
-    p = p * r + 1.0 / 120.0
-    p = p * r + 1.0 / 24.0
-    p = p * r + 1.0 / 6.0
-    p = p * r + 0.5
+    p = _horner(r, _EXP_C)
     return int(k), r + r * r * p
 
 
@@ -152,17 +155,7 @@ def vlog(x):
     f = m - 1.0
     s = f / (2.0 + f)
     z = s * s
-    p = 2.0 / 23.0
-    p = p * z + 2.0 / 21.0
-    p = p * z + 2.0 / 19.0
-    p = p * z + 2.0 / 17.0
-    p = p * z + 2.0 / 15.0
-    p = p * z + 2.0 / 13.0
-    p = p * z + 2.0 / 11.0
-    p = p * z + 2.0 / 9.0
-    p = p * z + 2.0 / 7.0
-    p = p * z + 2.0 / 5.0
-    p = p * z + 2.0 / 3.0
+    p = _horner(z, _LOG_C)
     R = z * p                                  # 2 atanh(s) = 2 s + s R
     hfsq = 0.5 * f * f
     ef = float(e)
@@ -183,23 +176,9 @@ def vtan(x):
     k = math.floor(x * _TWO_OVER_PI + 0.5)
     r = ((x - k * _PIO2_HI) - k * _PIO2_MID) - k * _PIO2_LO
     z = r * r
-    s = 1.0 / 355687428096000.0                # sin r = r + r z (-1/3! + z (1/5! - ...)), to r^17
-    s = -1.0 / 1307674368000.0 + z * s
-    s = 1.0 / 6227020800.0 + z * s
-    s = -1.0 / 39916800.0 + z * s
-    s = 1.0 / 362880.0 + z * s
-    s = -1.0 / 5040.0 + z * s
-    s = 1.0 / 120.0 + z * s
-    s = -1.0 / 6.0 + z * s
+    s = _horner(z, _SIN_C)                      # sin r = r + r z (-1/3! + z (1/5! - ...)), to r^17
     sn = r + r * z * s
-    c = 1.0 / 6402373705728000.0               # cos r = 1 - (z/2 - z^2 (1/4! - z (...))), to r^18
-    c = -1.0 / 20922789888000.0 + z * c
-    c = 1.0 / 87178291200.0 + z * c
-    c = -1.0 / 479001600.0 + z * c
-    c = 1.0 / 3628800.0 + z * c
-    c = -1.0 / 40320.0 + z * c
-    c = 1.0 / 720.0 + z * c
-    c = -1.0 / 24.0 + z * c
+    c = _horner(z, _COS_C)                      # cos r = 1 - (z/2 - z^2 (1/4! - z (...))), to r^18
     cs = 1.0 - (0.5 * z + z * z * c)
     odd = (int(k) & 1) == 1
     return -cs / sn if odd else sn / cs
