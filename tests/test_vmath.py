@@ -136,7 +136,7 @@ def test_the_kernels_block_passes_vectorise():
     ftab[3] = 2048
     z = np.zeros(B)
     roots(0, B, np.ones(16), ftab, z, np.zeros(B, np.bool_), z.copy(), z.copy(), z.copy(), np.zeros(B, np.int64),
-          z.copy(), z.copy(), z.copy(), np.zeros((7, B)), np.zeros(10))
+          z.copy(), z.copy(), z.copy(), np.zeros((6, B)), np.zeros(10))
     draws = njit(nogil=True, error_model="numpy")(stochastic._draw_parameters.py_func)
     draws(np.ones((15, B)), B, np.ones(B, np.bool_), np.zeros((5, B)), np.zeros((9, B)), 0,
           np.arange(B, dtype=np.uint64), 0, 0, np.zeros(B))

@@ -134,7 +134,7 @@ def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st
             qb[j] = lnW - lnb
             lay[0, j] = k2
             lay[1, j] = n2
-            lay[5, j] = d
+            lay[4, j] = d
         else:
             st[j] = _GENERAL
             zb[j], bb[j] = sinkage(W, b_, r_, dl, k1, n1, k2, n2, d, zmax, lnzmax, lnW, lnb, half_l2r, half_ld2)
@@ -145,7 +145,8 @@ def _sinkage_block(s0, mb, soil, flags, gear, mods, ftab, zb, bb, ub, qb, sb, st
 @jit
 def _block_roots(s0, mb, gear, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, consts):
     """The sinkage of the block's cells placed by :func:`_sinkage_block` (k1 in ``kb``, n1 in
-    ``nb``, ln W - ln b in ``qb``; ``lay`` rows k2, n2, then k1 d^n1, d^n2, ln W - ln b, d, z),
+    ``nb``, ln W - ln b in ``qb`` (kept there for second-layer roots, ln q for first-layer ones);
+    ``lay`` rows k2, n2, then k1 d^n1, d^n2, d, z),
     in branch-free passes over the block that compile to SIMD lanes (``hb``: each cell's upper
     bound of ln z in the first layer).
 
@@ -167,7 +168,7 @@ def _block_roots(s0, mb, gear, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, co
     R, dl, zmax, lnzmax, half_l2r, half_ld2 = consts[2], consts[3], consts[4], consts[5], consts[8], consts[9]
     m = int(ftab[3])
     lo, Flo, Fhi = ftab[0], ftab[4], ftab[4 + m]
-    k2b, n2b, pdb, dn2b, cb, db, zr = lay[0], lay[1], lay[2], lay[3], lay[4], lay[5], lay[6]
+    k2b, n2b, pdb, dn2b, db, zr = lay[0], lay[1], lay[2], lay[3], lay[4], lay[5]
     n_two = 0
     for j in range(mb):
         n_two += 1 if st[j] == _TWO else 0
@@ -191,7 +192,6 @@ def _block_roots(s0, mb, gear, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, co
             hb[j] = ud if two else lnzmax           # the first layer's upper bound, ln d or ln z_max
             pdb[j] = pd
             dn2b[j] = dn2
-            cb[j] = c
             ub[j] = u2
     else:
         for j in range(mb):
@@ -227,7 +227,7 @@ def _block_roots(s0, mb, gear, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, co
             for j in range(mb):
                 u = ub[j]
                 step = abs(sb[j]) >= _HALLEY_TOL and st[j] == _SECOND
-                un, cut = second_layer_halley(u, n2b[j], k2b[j], pdb[j], dn2b[j], cb[j], R, dl, hb[j], lnzmax)
+                un, cut = second_layer_halley(u, n2b[j], k2b[j], pdb[j], dn2b[j], qb[j], R, dl, hb[j], lnzmax)
                 d = math.inf if cut else un - u
                 ub[j] = un if step else u
                 sb[j] = d if step else sb[j]
@@ -262,7 +262,7 @@ def st_scratch():
     B = BLOCK
     return (np.zeros(B), np.zeros(B, np.bool_), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B, np.int64),
             np.zeros(B, np.bool_), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B), np.full(10, np.nan),
-            np.empty((5, B)), np.empty((5, 0)), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros((7, B)))
+            np.empty((5, B)), np.empty((5, 0)), np.zeros(B), np.zeros(B), np.zeros(B), np.zeros((6, B)))
 
 
 @jit
