@@ -186,15 +186,28 @@ def test_block_percentiles_are_each_cells_percentiles(N):
         assert np.array_equal(res[:, j], want), j
 
 
-def test_degenerate_case_is_the_deterministic_map_exactly():
+@pytest.mark.parametrize("N", [7, 300])          # the sorting network, and beyond it a sort per cell
+def test_degenerate_case_is_the_deterministic_map_exactly(N):
     cells = _cells(3000)
-    stack = _map(Uncertainty(samples=7, database=False, correlation="cell"), cells, w_sd=0.0, rho_sd=0.0)
+    stack = _map(Uncertainty(samples=N, database=False, correlation="cell"), cells, w_sd=0.0, rho_sd=0.0)
     go, smg = stack[MAP_FIELDS.index("go")], stack[MAP_FIELDS.index("speed_kph")]
     p = stack[MAP_FIELDS.index("p_go")]
     assert 0.1 < np.nanmean(go) < 0.95
     np.testing.assert_array_equal(p, go)
     for q in ("speed_p10_kph", "speed_p50_kph", "speed_p90_kph"):
         np.testing.assert_array_equal(stack[MAP_FIELDS.index(q)], smg)
+
+
+def test_percentiles_beyond_the_network_are_ordered_and_count_the_nogo_samples():
+    """300 samples (each cell sorted alone): p10 <= p50 <= p90, and where more than 11 % of the
+    samples are NOGO (0 km/h), p10 is 0 exactly; where all are GO, p10 > 0."""
+    cells = _cells(2000)
+    st = _map(Uncertainty(samples=300, correlation="cell"), cells)
+    p, p10, p50, p90 = (st[MAP_FIELDS.index(q)] for q in ("p_go", "speed_p10_kph", "speed_p50_kph", "speed_p90_kph"))
+    ok = np.isfinite(p)
+    assert np.all(p10[ok] <= p50[ok]) and np.all(p50[ok] <= p90[ok])
+    assert np.all(p10[ok & (p < 0.89)] == 0.0) and np.all(p10[ok & (p == 1.0)] > 0.0)
+    assert (ok & (p < 0.89)).sum() > 50 and (ok & (p == 1.0)).sum() > 50
 
 
 def test_p_go_equals_brute_force_predict_over_the_same_draws():

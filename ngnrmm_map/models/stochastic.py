@@ -260,12 +260,13 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     gf = np.empty(B)
     ws = np.empty(B)
     rs = np.empty(B)
-    P = 1                                  # the samples' rows, padded to a power of two for the network
+    by_columns = N <= _NETWORK_MAX
+    P = 1 if by_columns else N             # the samples' rows, padded to a power of two for the network
     while P < N:
         P *= 2
-    by_columns = N <= _NETWORK_MAX
-    spd = np.empty((P, B)) if by_columns else np.empty((B, N))    # a block's samples: sample-major, or by cell
+    spd = np.empty((P, B))                 # a block's speeds, sample-major: a sample's cells side by side
     pcs = np.empty((_QS.size, B))
+    one = np.empty(N if not by_columns else 0)
     pb = np.empty(B)
     zw = np.empty(B)
     zr = np.empty(B)
@@ -352,10 +353,7 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
                     ok0[j] = flags[2, j]
                 g = res[13, j]
                 v = res[12, j]
-                if by_columns:
-                    spd[s, j] = v if v == v else 0.0
-                else:
-                    spd[j, s] = v if v == v else 0.0
+                spd[s, j] = v if v == v else 0.0
                 if g == 1.0:
                     ngo[j] += 1.0
         if by_columns:
@@ -369,8 +367,9 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
                 continue
             if by_columns:
                 pct[0], pct[1], pct[2] = pcs[0, j], pcs[1, j], pcs[2, j]
-            else:
-                _percentiles(spd[j], N, ranks, pct)
+            else:                           # beyond the network: the cell's samples, sorted alone
+                one[:] = spd[:N, j]
+                _percentiles(one, N, ranks, pct)
             out[0, c] = ngo[j] / N
             out[1, c] = pct[0]
             out[2, c] = pct[1]
