@@ -399,8 +399,8 @@ def _motion_block(s0, mb, flags, grade, gear, has_power, gtab, zb, bb, okb, Ab, 
         isimp = flags[1, i]
         A, KL, mu_des, mu_soil = Ab[j], KLb[j], mdb[j], msb[j]
         mu_up = mu_soil + muv + g
-        s_up = nan if isimp else operating_slip(mu_up, idz, A, KL, isfirm, fm, fr, mu_des, gtab)
-        out[8, i] = s_up
+        s_up = operating_slip(mu_up, idz, A, KL, isfirm, fm, fr, mu_des, gtab)   # (NaN on impassable soil)
+        out[8, i] = nan if isimp else s_up
         if not has_power:
             for k in range(9, out.shape[0]):
                 out[k, i] = nan
