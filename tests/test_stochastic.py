@@ -70,8 +70,9 @@ def test_block_draws_are_the_scalar_draws_bit_for_bit():
     # that reject some, most or all of the first draws
     keys = np.arange(20000, dtype=np.uint64) * np.uint64(7919)
     p, z = np.empty(keys.size), np.empty(keys.size)
-    assert not key_runs(keys, 0, keys.size)
-    normals(11, keys, 0, keys.size, 4, 3, False, p, z)
+    starts = np.empty(keys.size + 1, np.int64)
+    assert key_runs(keys, 0, keys.size, starts) == 0
+    normals(11, keys, 0, keys.size, 4, 3, 0, starts, p, z)
     ref = np.array([normal(11, int(k), 4, 3) for k in keys])
     assert np.array_equal(z, ref)
     assert ((p < 0.02425) | (p > 1 - 0.02425)).sum() > 500
@@ -80,8 +81,10 @@ def test_block_draws_are_the_scalar_draws_bit_for_bit():
     pr, zr = np.empty(runs.size), np.empty(runs.size)
     for s0 in range(0, runs.size, 256):
         m = min(256, runs.size - s0)
-        assert key_runs(runs, s0, m)
-        normals(11, runs, s0, m, 4, 3, True, pr[s0:], zr[s0:])
+        r = key_runs(runs, s0, m, starts)
+        assert r == len(np.unique(runs[s0:s0 + m])) and starts[r] == m
+        assert np.array_equal(runs[s0 + starts[:r]], np.unique(runs[s0:s0 + m]))
+        normals(11, runs, s0, m, 4, 3, r, starts, pr[s0:], zr[s0:])
     assert np.array_equal(zr, [normal(11, int(k), 4, 3) for k in runs])
     for mean, sd, lo, hi in ((1.0, 4.0, 0.1, 1e9), (0.0, 1.0, 2.5, 3.0), (5.0, 0.5, -1.0, 9.0), (0.0, 1.0, 40.0, 41.0),
                              (2.0, 0.0, 0.0, 1.0)):
@@ -113,7 +116,7 @@ def test_block_parameter_draws_are_each_parameters_own_draw():
     z = np.empty((5, m))
     p = np.empty(m)
     for v in range(5):
-        normals(seed, keys, 0, m, s, 2 + v, False, p, z[v])
+        normals(seed, keys, 0, m, s, 2 + v, 0, np.empty(0, np.int64), p, z[v])
     before = f.copy()
     nostd = np.zeros(m)
     _draw_parameters(f, m, draw, z, np.empty((9, m)), seed, keys, 0, s, nostd)

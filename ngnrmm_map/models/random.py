@@ -100,35 +100,41 @@ def normal(seed, key, sample, var):
 
 
 @jit
-def key_runs(keys, s0, m):
-    """True where keys[s0:s0 + m] come in runs of one key (a correlation by polygon, class or
-    tile): fewer than one change of key in eight cells. The same for every sample and variable,
-    so a caller finds it once per block for :func:`normals`."""
-    changes = 0
+def key_runs(keys, s0, m, starts):
+    """The runs of one key in keys[s0:s0 + m] (a correlation by polygon, class or tile): their
+    number r, cell starts[q] the first of run q and starts[r] = m, where the keys change less
+    than once in eight cells; else 0 (each cell its own draw). The same for every sample and
+    variable, so a caller finds them once per block for :func:`normals`; ``starts`` holds at
+    least m + 1 entries."""
+    starts[0] = 0
+    r = 0
     for j in range(1, m):
-        changes += keys[s0 + j] != keys[s0 + j - 1]
-    return 8 * changes < m
+        if keys[s0 + j] != keys[s0 + j - 1]:
+            r += 1
+            if 8 * r >= m:
+                return 0
+            starts[r] = j
+    starts[r + 1] = m
+    return r + 1
 
 
 @jit
-def normals(seed, keys, s0, m, sample, var, runs, p, z):
+def normals(seed, keys, s0, m, sample, var, runs, starts, p, z):
     """z[j] = :func:`normal` (seed, keys[s0 + j], sample, var) for j < m, the same bits.
 
-    With ``runs`` (:func:`key_runs`), each run of one key gets its deviate computed once.
-    Otherwise two passes: the uniforms and the central rational function for every cell
-    (branch-free, so the loop runs in SIMD lanes), then the two tails' log and sqrt for the
-    ~5 % of cells in them. ``p`` is scratch of at least m.
+    With ``runs`` > 0 (:func:`key_runs`, whose ``starts`` these are), each run of one key gets its
+    deviate computed once and copied over the run. Otherwise two passes: the uniforms and the
+    central rational function for every cell (branch-free, so the loop runs in SIMD lanes), then
+    the two tails' log and sqrt for the ~5 % of cells in them. ``p`` is scratch of at least m.
     """
     if m <= 0:
         return
-    if runs:
-        k = keys[s0]
-        x = normal(seed, k, sample, var)
-        for j in range(m):
-            if keys[s0 + j] != k:
-                k = keys[s0 + j]
-                x = normal(seed, k, sample, var)
-            z[j] = x
+    if runs > 0:
+        for q in range(runs):
+            a, b = starts[q], starts[q + 1]
+            x = normal(seed, keys[s0 + a], sample, var)
+            for j in range(a, b):
+                z[j] = x
         return
     for j in range(m):
         u = uniform(seed, keys[s0 + j], sample, var)

@@ -102,7 +102,7 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
     :func:`~ngnrmm_map.models.random.normals`); at sample 0, ``nostd[j]`` = 1 where a std is missing.
 
     Three passes: every column's values from its first draws into the scratch ``dr`` (9 rows:
-    n, k, one layer, -, c, tan(phi), K, a std missing, the rejected draws), branch-free (SIMD lanes:
+    n, k, one layer, -, c, tan(phi), K, -, the rejected draws), branch-free (SIMD lanes:
     the two log-normals' exp and log, the truncated normals' first draw kept where it lies within
     the bounds); their copy into ``f``; then, for the few cells where a truncated normal's first
     draw was rejected (bits 1 n, 2 c, 4 tan(phi)), :func:`truncated_from` (the later draws: the
@@ -126,8 +126,6 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
         d = draw[j]
         n, sn, xn, c, sc, xc, t, st, xt = _first_draws(f, z, j)
         dr[2, j] = 1.0 if (d & (f[4, j] == math.inf)) else 0.0    # one layer: k2, n2 follow k, n
-        missing = d & ((sn != sn) | (f[11, j] != f[11, j]) | (sc != sc) | (st != st) | (f[14, j] != f[14, j]))
-        dr[7, j] = 1.0 if missing else 0.0
         dr[8, j] = (1.0 if (d & (sn > 0.0) & ((xn < 0.05) | (xn > 5.0) | (xn != xn))) else 0.0) + \
             (2.0 if (d & (sc > 0.0) & (not xc >= 0.0)) else 0.0) + \
             (4.0 if (d & (st > 0.0) & ((xt < 0.0) | (xt > _TAN60) | (xt != xt))) else 0.0)
@@ -141,9 +139,14 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
         if one:
             f[2, j] = dr[1, j]
             f[3, j] = dr[0, j]
+    if s == 0:                                  # a std missing: counted at the first sample
+        for j in range(m):
+            d = draw[j]
+            missing = d & ((f[10, j] != f[10, j]) | (f[11, j] != f[11, j]) | (f[12, j] != f[12, j]) |
+                           (f[13, j] != f[13, j]) | (f[14, j] != f[14, j]))
+            if missing:
+                nostd[j] = 1.0
     for j in range(m):
-        if dr[7, j] != 0.0 and s == 0:
-            nostd[j] = 1.0
         fix = int(dr[8, j])
         if fix == 0:
             continue
@@ -277,6 +280,10 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     rsd_b = np.empty(B)
     hi_b = np.empty(B)
     draw_b = np.zeros(B, np.bool_)
+    wdr = np.empty(B)                      # 1 where the cell's moisture / density is drawn
+    rdr = np.empty(B)
+    fix = np.empty(B)                      # the state's rejected first draws: 1 moisture, 2 density
+    starts = np.empty(B + 1, np.int64)
     ranks = _percentile_ranks(N)
     pct = np.empty(_QS.size)
     ngo = np.zeros(B)
@@ -303,37 +310,44 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             hi_b[j] = hi
             r = rho[i]
             draw_b[j] = r == r and r < hi
-        runs = key_runs(keys, s0, m)
+            wi = w[i]
+            wdr[j] = 1.0 if (wi == wi and wsd_b[j] > 0.0) else 0.0
+            rdr[j] = 1.0 if (draw_b[j] and rsd_b[j] > 0.0) else 0.0
+        runs = key_runs(keys, s0, m, starts)
         w_drawn, r_drawn = False, False             # no deviates where no cell of the block has a spread
         for j in range(m):
             w_drawn |= wsd_b[j] > 0.0
-            r_drawn |= draw_b[j] and rsd_b[j] > 0.0
+            r_drawn |= rdr[j] != 0.0
         if not w_drawn:
             zw[:m] = 0.0
         if not r_drawn:
             zr[:m] = 0.0
         for s in range(N):
             if w_drawn:
-                normals(seed, keys, s0, m, s, 0, runs, pb, zw)
+                normals(seed, keys, s0, m, s, 0, runs, starts, pb, zw)
             if r_drawn:
-                normals(seed, keys, s0, m, s, 1, runs, pb, zr)
+                normals(seed, keys, s0, m, s, 1, runs, starts, pb, zr)
             if database:
                 for v in range(5):
-                    normals(seed, keys, s0, m, s, 2 + v, runs, pb, zd[v])
-            for j in range(m):              # the first draws (SIMD lanes), then the few rejected
-                ws[j] = w[s0 + j] + wsd_b[j] * zw[j]
-                rs[j] = rho[s0 + j] + rsd_b[j] * zr[j]
+                    normals(seed, keys, s0, m, s, 2 + v, runs, starts, pb, zd[v])
+            for j in range(m):              # the first draws, branch-free (SIMD lanes), then the few rejected
+                wi, ri = w[s0 + j], rho[s0 + j]
+                x = wi + wsd_b[j] * zw[j]
+                y = ri + rsd_b[j] * zr[j]
+                dw, dr_ = wdr[j] != 0.0, rdr[j] != 0.0
+                okw = (_W_LO <= x) & (x <= _W_HI)
+                okr = (rho_lo <= y) & (y <= hi_b[j])
+                ws[j] = x if (dw & okw) else wi
+                rs[j] = y if (dr_ & okr) else ri
+                fix[j] = (1.0 if (dw & (not okw)) else 0.0) + (2.0 if (dr_ & (not okr)) else 0.0)
             for j in range(m):
+                if fix[j] == 0.0:
+                    continue
                 i = s0 + j
-                wi, ri, x, y = w[i], rho[i], ws[j], rs[j]
-                if not (wi == wi and wsd_b[j] > 0.0):
-                    ws[j] = wi
-                elif not (_W_LO <= x <= _W_HI):
-                    ws[j] = truncated_from(wi, wsd_b[j], _W_LO, _W_HI, zw[j], seed, keys[i], s, 0)
-                if not (draw_b[j] and rsd_b[j] > 0.0):
-                    rs[j] = ri
-                elif not (rho_lo <= y <= hi_b[j]):
-                    rs[j] = truncated_from(ri, rsd_b[j], rho_lo, hi_b[j], zr[j], seed, keys[i], s, 1)
+                if fix[j] != 2.0:
+                    ws[j] = truncated_from(w[i], wsd_b[j], _W_LO, _W_HI, zw[j], seed, keys[i], s, 0)
+                if fix[j] != 1.0:
+                    rs[j] = truncated_from(rho[i], rsd_b[j], rho_lo, hi_b[j], zr[j], seed, keys[i], s, 1)
             soil_kernel(cls[s0:s0 + m], ws[:m], rs[:m], temp[s0:s0 + m], depth[s0:s0 + m], sargs, True, f[:, :m],
                         fb[:, :m])
             for j in range(m):
