@@ -31,6 +31,10 @@ _SD_N, _SD_KC, _SD_KPHI, _SD_CSS, _SD_PHISS, _SD_KSS, _SD_CRS, _SD_PHIRS, _SD_KR
 # cell whose interpolated value is a row's gets the same bits from the table)
 _TPHISS, _TPHIRS, _ZN1, _ZN2 = 27, 28, 29, 30
 _NCOL = 31
+# a run's columns (:func:`soil_args`): each row's standard deviations of the kernel's SD rows, at
+# the gear's width and lug fraction (interpolated in S like the means)
+_SDW_N, _SDW_K, _SDW_C, _SDW_PHI, _SDW_KS = 31, 32, 33, 34, 35
+_NCOL_RUN = 36
 #: rows of the soil kernel's output: the wheel's soil, the saturation, and (on request) the
 #: standard deviations n_sd, k1_sd [Pa/m^n at the gear's width], c_sd [Pa], phi_sd [deg], K_sd [m]
 SOIL_ROWS = 10
@@ -208,16 +212,9 @@ def _soil_cells(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b, ang):
         if with_sd and not has_sd[slot]:          # no std in any of the class's rows
             for r in range(SOIL_ROWS, SOIL_ROWS + SD_ROWS):
                 out_f[r, i] = nan
-        elif with_sd:
-            out_f[10, i] = _lin(rows, j, j1, t, _SD_N)
-            sk = _lin(rows, j, j1, t, _SD_KPHI) * 1e3
-            if not bernstein:
-                skc = _lin(rows, j, j1, t, _SD_KC) * 1e3 / width
-                sk = math.sqrt(skc * skc + sk * sk)        # kc/b and kphi drawn independently
-            out_f[11, i] = sk
-            out_f[12, i] = _mix(f, _lin(rows, j, j1, t, _SD_CSS), _lin(rows, j, j1, t, _SD_CRS)) * 1e3
-            out_f[13, i] = _mix(f, _lin(rows, j, j1, t, _SD_PHISS), _lin(rows, j, j1, t, _SD_PHIRS))
-            out_f[14, i] = _mix(f, _lin(rows, j, j1, t, _SD_KSS), _lin(rows, j, j1, t, _SD_KRS))
+        elif with_sd:                             # the run's columns (soil_args)
+            for r in range(SD_ROWS):
+                out_f[SOIL_ROWS + r, i] = _lin(rows, j, j1, t, _SDW_N + r)
         frozen = ti < frozen_below
         extrap = (s < lo - s_tol) or (s > hi + s_tol) or (s > 1.0 + s_tol)
         finite = math.isfinite(wi) and math.isfinite(ri) and math.isfinite(ti) and not math.isnan(di)
@@ -237,11 +234,35 @@ def _soil_cells(cls, w, rho, temp, depth, sargs, tan_phi, out_f, out_b, ang):
 _BEHAVIOUR = {"firm": 1, "nogo": 2}
 
 
+@jit
+def _run_columns(rows, width, lug_fraction, bernstein):
+    """A copy of the row table with each row's standard deviations of the kernel's SD rows at
+    the gear's width and lug fraction (columns _SDW_N .. _SDW_KS): n; k1 [Pa/m^n], kphi's or, with
+    Bekker's k = kc/b + kphi, sqrt((sd_kc/b)^2 + sd_kphi^2) (kc and kphi drawn independently);
+    c [Pa], phi [deg] and K [m] tread-mixed like the means. NaN where the row has none."""
+    out = np.empty((rows.shape[0], _NCOL_RUN))
+    out[:, :_NCOL] = rows
+    for j in range(rows.shape[0]):
+        sk = rows[j, _SD_KPHI] * _KPA
+        if not bernstein:
+            skc = rows[j, _SD_KC] * _KPA / width
+            sk = math.sqrt(skc * skc + sk * sk)
+        out[j, _SDW_N] = rows[j, _SD_N]
+        out[j, _SDW_K] = sk
+        out[j, _SDW_C] = _mix(lug_fraction, rows[j, _SD_CSS], rows[j, _SD_CRS]) * _KPA
+        out[j, _SDW_PHI] = _mix(lug_fraction, rows[j, _SD_PHISS], rows[j, _SD_PHIRS])
+        out[j, _SDW_KS] = _mix(lug_fraction, rows[j, _SD_KSS], rows[j, _SD_KRS])
+    return out
+
+
 def soil_args(db, width, lug_fraction, options):
-    """The soil kernel's database tables and model options, as one tuple."""
+    """The soil kernel's database tables and model options, as one tuple (the row table with
+    the run's columns of :func:`_run_columns`)."""
     rows, slot_of_code, start, count, smin, smax, gs, has_sd = tables(db)
+    bernstein = options.pressure_sinkage == "bernstein"
+    rows = _run_columns(rows, float(width), float(lug_fraction), bernstein)
     return (rows, slot_of_code, start, count, smin, smax, gs, float(width), float(lug_fraction),
-            options.pressure_sinkage == "bernstein", bool(options.second_layer), float(options.frozen_below_c),
+            bernstein, bool(options.second_layer), float(options.frozen_below_c),
             _BEHAVIOUR[options.non_soil["water"]], _BEHAVIOUR[options.non_soil["rock_paved"]],
             _BEHAVIOUR[options.non_soil["urban"]], Z_REF_M, S_TOLERANCE, has_sd)
 
