@@ -132,9 +132,7 @@ def normals(seed, keys, s0, m, sample, var, runs, starts, p, z):
     if runs > 0:
         for q in range(runs):
             a, b = starts[q], starts[q + 1]
-            x = normal(seed, keys[s0 + a], sample, var)
-            for j in range(a, b):
-                z[j] = x
+            z[a:b] = normal(seed, keys[s0 + a], sample, var)   # (a slice fill: a loop here stays scalar)
         return
     for j in range(m):
         u = uniform(seed, keys[s0 + j], sample, var)
