@@ -4,9 +4,11 @@ numba compiles ``math.exp``/``math.log`` to calls of the C library, one value at
 compiler cannot put a call in a vector lane (this numba's LLVM has no vector math library). These
 two are written from arithmetic, comparisons and bit moves only, so a branch-free loop over a
 block of cells that calls them is vectorised (AVX-512: 8 cells per instruction). Measured on this
-machine (2026-12-24, a loop over 4096 values): exp 0.86 ns a value against the library's 2.8,
-log 1.06 against 2.3; called from a loop that does not vectorise they are no faster than the
-library's.
+machine (2026-12-24, a loop over 4096 values): exp 0.71 ns a value against the library's 2.8,
+log 0.89 against 2.3, tan 0.77, expm1 0.88; called from a loop that does not vectorise they are
+no faster than the library's. Each series is evaluated as four interleaved Horner chains
+(:func:`_poly`): the loops that call these are mostly bound by the latency of their chains of
+dependent operations (a quarter of the one-chain Horner form's), not by the arithmetic.
 
 Accuracy (``tests/test_vmath.py``, 2 x 10^5 values per range): exp and log within 1 unit in
 the last place (ulp) of the C library's result everywhere (exp: ~11 % of values differ by one
