@@ -377,7 +377,13 @@ def first_layer_halley(u, n1, q, R, delta, lo, hi):
     :func:`first_layer_start` three steps reach a step below 1e-5 for every cell of the bench
     theatre (error ~ step^3).
     """
-    z = vexp(u)
+    return first_layer_halley_at(u, vexp(u), n1, q, R, delta, lo, hi)
+
+
+@jit_inline
+def first_layer_halley_at(u, z, n1, q, R, delta, lo, hi):
+    """:func:`first_layer_halley` given z = e^u (so that a block's loop can take the exps of its
+    cells in a pass of its own: each loop's chain of dependent operations is then shorter)."""
     D = z + delta
     D = D if D < R else R
     L2 = 2.0 * R * D - D * D
