@@ -10,8 +10,10 @@ sample; scratch bounded by N x :data:`BLOCK` cells, never samples x chunk):
    saturation), and with ``database`` the parameters are drawn from the row's standard
    deviations, interpolated in S like the means: n ~ Normal truncated to [0.05, 5]; k and K
    log-normal with the mean and standard deviation of the row (positive, skewed, as moduli
-   scatter; k's at the gear's width from the row's kc and kphi sds, :func:`~ngnrmm_map.soil.kernel.soil_args`); c ~ Normal truncated at 0; tan(phi) ~ Normal truncated to [0, tan 60 deg] with the
-   standard deviation sd_phi (1 + tan^2 phi) (phi's, by the delta method). Parameters
+   scatter; k's at the gear's width from the row's kc and kphi sds,
+   :func:`~ngnrmm_map.soil.kernel.soil_args`); c ~ Normal truncated at 0; tan(phi) ~ Normal
+   truncated to [0, tan 60 deg] with the standard deviation sd_phi (1 + tan^2 phi) (phi's, by
+   the delta method). Parameters
    are drawn independently (the database holds no covariances); a parameter whose standard
    deviation is blank in the row is not drawn, and the cell is counted in the manifest
    (``db_no_std``) instead of an invented spread;
