@@ -36,7 +36,7 @@ from ..physics._law import jit
 from ..physics.mobility import heading_speed, vehicle_motion
 from ..physics.pressure_sinkage import pressure_and_work
 from ..physics.shear import firm_surface_traction_coef, soil_traction_coef
-from ..physics.solvers import first_layer_halley_at, first_layer_start, gear_constants, operating_slip, \
+from ..physics.solvers import first_layer_halley, first_layer_start, gear_constants, operating_slip, \
     second_layer_halley, sinkage, sinkage_first_layer
 from ..physics.mobility import traction_limited_slope_pct
 from ..physics.track import track_sinkage
@@ -220,7 +220,7 @@ def _block_roots(s0, mb, gear, ftab, zb, bb, ub, qb, sb, st, kb, nb, hb, lay, co
         for j in range(mb):
             u = ub[j]
             step = abs(sb[j]) >= _HALLEY_TOL and st[j] != _SECOND
-            un, cut = first_layer_halley_at(u, zr[j], nb[j], qb[j], R, dl, lo, hb[j])
+            un, cut = first_layer_halley(u, zr[j], nb[j], qb[j], R, dl, lo, hb[j])
             d = math.inf if cut else un - u
             ub[j] = un if step else u
             sb[j] = d if step else sb[j]

@@ -295,7 +295,6 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
     wsd_b = np.empty(B)
     rsd_b = np.empty(B)
     hi_b = np.empty(B)
-    draw_b = np.zeros(B, np.bool_)
     wdr = np.empty(B)                      # 1 where the cell's moisture / density is drawn
     rdr = np.empty(B)
     fix = np.empty(B)                      # the state's rejected first draws: 1 moisture, 2 density
@@ -324,15 +323,13 @@ def sample_pass(cls, w, rho, temp, depth, grade, w_sd, rho_sd, keys, sargs, gear
             slot = slot_of_code[code] if 0 <= code < 256 else -1
             hi = rho_hi if slot < 0 else min(rho_hi, 0.98 * gs_cls[slot])
             hi_b[j] = hi
-            r = rho[i]
-            draw_b[j] = r == r and r < hi
-            wi = w[i]
+            r, wi = rho[i], w[i]
             wdr[j] = 1.0 if (wi == wi and wsd_b[j] > 0.0) else 0.0
-            rdr[j] = 1.0 if (draw_b[j] and rsd_b[j] > 0.0) else 0.0
+            rdr[j] = 1.0 if (r == r and r < hi and rsd_b[j] > 0.0) else 0.0
         runs = key_runs(keys, s0, m, starts)
         w_drawn, r_drawn = False, False             # no deviates where no cell of the block has a spread
         for j in range(m):
-            w_drawn |= wsd_b[j] > 0.0
+            w_drawn |= wdr[j] != 0.0
             r_drawn |= rdr[j] != 0.0
         if not w_drawn:
             zw[:m] = 0.0

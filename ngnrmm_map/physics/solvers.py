@@ -366,32 +366,31 @@ def first_layer_start(c, k1, n1, half_l2r, half_ld2, lo, hi):
 
 
 @jit_inline
-def first_layer_halley(u, n1, q, R, delta, lo, hi):
-    """One Halley step on G(u) = F(u) + n1 u - ln q, F(u) = ln L(e^u) exact (not tabulated), kept in
-    [lo, hi]; branch-free, with the SIMD exp and log, so a loop of it over a block vectorises.
-    Returns (u', cut): ``cut`` where the step left the bracket and went halfway to its end
-    instead (such a step is no sign of convergence).
-
-    With z = e^u, D = z + delta (below R inside the bracket), L^2 = 2 R D - D^2:
-    F' = z (R - D) / L^2 and F'' = F' - z^2 / L^2 - 2 F'^2 (as in :func:`_lncap`). From
-    :func:`first_layer_start` three steps reach a step below 1e-5 for every cell of the bench
-    theatre (error ~ step^3).
-    """
-    return first_layer_halley_at(u, vexp(u), n1, q, R, delta, lo, hi)
-
-
-@jit_inline
-def first_layer_halley_at(u, z, n1, q, R, delta, lo, hi):
-    """:func:`first_layer_halley` given z = e^u (so that a block's loop can take the exps of its
-    cells in a pass of its own: each loop's chain of dependent operations is then shorter)."""
+def _contact_terms(z, R, delta):
+    """(F, F', F'') of F(u) = ln L(e^u) at z = e^u, exact (not tabulated): with D = z + delta (at
+    most R), L^2 = 2 R D - D^2, F' = z (R - D) / L^2 and F'' = F' - z^2 / L^2 - 2 F'^2 (as in
+    :func:`_lncap`); branch-free, with the SIMD log."""
     D = z + delta
     D = D if D < R else R
     L2 = 2.0 * R * D - D * D
     dF = z * (R - D) / L2
-    f = 0.5 * vlog(L2) + n1 * u - q
+    return 0.5 * vlog(L2), dF, dF - z * z / L2 - 2.0 * dF * dF
+
+
+@jit_inline
+def first_layer_halley(u, z, n1, q, R, delta, lo, hi):
+    """One Halley step on G(u) = F(u) + n1 u - ln q (:func:`_contact_terms`, z = e^u given, so
+    that a block's loop can take its cells' exps in a pass of its own: each loop's chain of
+    dependent operations is then shorter), kept in [lo, hi]; branch-free, so a loop of it over a
+    block vectorises. Returns (u', cut): ``cut`` where the step left the bracket and went
+    halfway to its end instead (such a step is no sign of convergence). From
+    :func:`first_layer_start` three steps reach a step below 1e-5 for every cell of the bench
+    theatre (error ~ step^3).
+    """
+    F, dF, ddF = _contact_terms(z, R, delta)
+    f = F + n1 * u - q
     d1 = dF + n1
-    d2 = dF - z * z / L2 - 2.0 * dF * dF
-    return _bracketed(u, u - 2.0 * f * d1 / (2.0 * d1 * d1 - f * d2), lo, hi)
+    return _bracketed(u, u - 2.0 * f * d1 / (2.0 * d1 * d1 - f * ddF), lo, hi)
 
 
 @jit_inline
@@ -404,17 +403,13 @@ def second_layer_halley(u, n2, k2, pd, dn2, c, R, delta, lo, hi):
     with q = k2 n2 z^n2 / p: G' = F' + q and G'' = F'' + q (n2 - q) (as in :func:`_lncap`).
     """
     z = vexp(u)
-    D = z + delta
-    D = D if D < R else R
-    L2 = 2.0 * R * D - D * D
-    dF = z * (R - D) / L2
+    F, dF, ddF = _contact_terms(z, R, delta)
     zn2 = vexp(n2 * u)
     p = pd + k2 * (zn2 - dn2)
     q = k2 * n2 * zn2 / p
-    f = 0.5 * vlog(L2) + vlog(p) - c
+    f = F + vlog(p) - c
     d1 = dF + q
-    d2 = dF - z * z / L2 - 2.0 * dF * dF + q * (n2 - q)
-    return _bracketed(u, u - 2.0 * f * d1 / (2.0 * d1 * d1 - f * d2), lo, hi)
+    return _bracketed(u, u - 2.0 * f * d1 / (2.0 * d1 * d1 - f * (ddF + q * (n2 - q))), lo, hi)
 
 
 @jit

@@ -260,7 +260,11 @@ def soil_args(db, width, lug_fraction, options):
     the run's columns of :func:`_run_columns`)."""
     rows, slot_of_code, start, count, smin, smax, gs, has_sd = tables(db)
     bernstein = options.pressure_sinkage == "bernstein"
-    rows = _run_columns(rows, float(width), float(lug_fraction), bernstein)
+    cache = db.__dict__.setdefault("_run_columns", {})         # (one per gear and option, not per chunk)
+    key = (float(width), float(lug_fraction), bernstein)
+    if key not in cache:
+        cache[key] = _run_columns(rows, *key)
+    rows = cache[key]
     return (rows, slot_of_code, start, count, smin, smax, gs, float(width), float(lug_fraction),
             bernstein, bool(options.second_layer), float(options.frozen_below_c),
             _BEHAVIOUR[options.non_soil["water"]], _BEHAVIOUR[options.non_soil["rock_paved"]],
