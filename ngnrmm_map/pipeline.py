@@ -137,7 +137,10 @@ class RunSettings:
     ``synchronous``, ``local:N`` or a dask scheduler address), ``intermediates`` and ``quicklook``
     (the optional outputs), ``samples`` and ``seed`` (override ``uncertainty``: ``samples`` alone
     turns a run stochastic with the section's defaults), ``io_only`` (no physics: the benchmark's
-    I/O floor, :func:`ngnrmm_map.chunk.io_block`).
+    I/O floor, :func:`ngnrmm_map.chunk.io_block`), ``run_id`` (the folder's id, None: a new one)
+    and ``addenda`` (an object whose ``write(stage, run_id)`` adds files to the staged folder and
+    returns their names, and whose ``manifest(m)`` returns the manifest to commit: e.g.
+    ``assimilate``'s corrections).
     """
 
     out_dir: Path | str | None = None
@@ -150,6 +153,8 @@ class RunSettings:
     samples: int | None = None
     seed: int | None = None
     io_only: bool = False
+    run_id: str | None = None
+    addenda: object | None = None
 
     def resolved(self, run: ResolvedRun) -> RunSettings:
         """These settings with the configuration's values in place of None (the scheduler checked)."""
@@ -204,7 +209,8 @@ def _run_pipeline(run, s, unc):
     inputs = [Path(p) for p in paths.values() if not p.startswith("(constant")]
     inputs += [run.path, run.vehicle_path, run.database_path, run.model_config_path]
 
-    with ResultFolder(s.out_dir, known=RUN_FILES, overwrite=s.overwrite, inputs=inputs, what="run") as folder:
+    with ResultFolder(s.out_dir, known=RUN_FILES, overwrite=s.overwrite, inputs=inputs, what="run",
+                      run_id=s.run_id) as folder:
         check_free_space(folder.path, estimate_output_bytes(grid, specs))
         timings["setup_s"] = time.perf_counter() - t0
         timings["compile_s"] = m.warm_up(s.progress)
@@ -229,15 +235,19 @@ def _run_pipeline(run, s, unc):
         if unc is not None:
             summary["uncertainty"] = run_manifest.stochastic_summary(unc, stats)
         tmp_dir = folder.stage
+        if s.addenda is not None:
+            names = names[:-1] + s.addenda.write(tmp_dir, folder.run_id) + names[-1:]
         from .io.stac import write_stac_item
         with writing(tmp_dir / "stac-item.json"):
             write_stac_item(tmp_dir, [n for n in names if n.endswith((".tif", ".qml"))], folder.run_id,
                             {"ngnrmm:model": run.model.name, "ngnrmm:vehicle": run.vehicle.name,
                              "ngnrmm:run_name": run.config.name, "ngnrmm:go_fraction": summary["go_fraction"]})
         timings["total_s"] = time.perf_counter() - t0
+        m_out = run_manifest.manifest(run, grid, paths, s.chunks, specs, summary, timings, s.scheduler)
+        if s.addenda is not None:
+            m_out = s.addenda.manifest(m_out)
         with writing(tmp_dir / "manifest.json"):
-            return folder.commit(names, run_manifest.manifest(run, grid, paths, s.chunks, specs, summary, timings,
-                                                              s.scheduler))
+            return folder.commit(names, m_out)
 
 
 def warm_up(block_fn, ctx: ChunkContext, progress=False) -> float:

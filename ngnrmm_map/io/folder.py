@@ -119,16 +119,17 @@ class ResultFolder:
     overwrite : replace an earlier result in the folder (otherwise OutputExistsError)
     inputs : paths the command reads; none may be a file the commit replaces
     what : what the folder holds, for messages ("run", "comparison", "report")
+    run_id : the results' id (None: a new one, :func:`new_run_id`)
     """
 
     def __init__(self, path, known: Iterable[str] = (), overwrite: bool = False, inputs: Iterable = (),
-                 what: str = "run"):
+                 what: str = "run", run_id: str | None = None):
         self.path = Path(os.path.abspath(Path(path).expanduser()))
         self.known = set(known)
         self.overwrite = overwrite
         self.inputs = [Path(p) for p in inputs if p is not None]
         self.what = what
-        self.run_id = new_run_id()
+        self.run_id = run_id or new_run_id()
         self.stage: Path | None = None
         self._lock_fd = None
         self._made_parents: list[Path] = []

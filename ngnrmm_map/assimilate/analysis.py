@@ -1,0 +1,292 @@
+"""The assimilation's analysis: logs on the map's cells, segments, offsets, class test, kriging,
+leave-one-drive-out scores. No output is written here (:mod:`.folder` writes the new run)."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .. import codes
+from ..errors import InputError
+from .inversion import OFFSETS, Forward, SampleCells, class_misfit, identify_segments, misfit, offset_posterior
+from .logs import Samples
+from .segments import segment_ids, segment_table
+from .spatial import Variogram, class_kriging, fit_variogram
+
+log = logging.getLogger(__name__)
+
+#: significance of a correction: |mean| >= this many posterior standard deviations
+SIGNIFICANT_Z = 2.0
+#: the class test's level: a polygon's misfit above the chi-square quantile of this probability
+#: (degrees of freedom: its segments) rejects its class
+CLASS_TEST_P = 0.999
+#: level of the test that a class's offsets depart from 0 at all (chi-square of mean/sd over its
+#: segments), Bonferroni-divided over the classes with segments
+STRUCTURE_TEST_P = 0.01
+#: fewest segments a polygon needs for the class test
+CLASS_TEST_MIN_SEGMENTS = 3
+SOIL_CODES = tuple(range(1, len(codes.USCS_CLASSES) + 1))
+
+
+@dataclass
+class MapState:
+    """The map's layers at the samples' cells and the grid they come from."""
+
+    row: np.ndarray
+    col: np.ndarray
+    cls: np.ndarray
+    polygon: np.ndarray
+    moisture: np.ndarray
+    density: np.ndarray
+    temperature: np.ndarray
+    layer_depth: np.ndarray
+    elevation: np.ndarray
+
+
+@dataclass
+class Analysis:
+    """What the logs say about the map: the segments (one row each, every attribute of
+    ``drives.gpkg``), the samples' cells, the variogram, the kriging of each class, the class
+    verdicts of the polygons, the leave-one-drive-out scores and the counts."""
+
+    segments: pd.DataFrame
+    cells: SampleCells
+    variogram: Variogram
+    kriging: dict
+    polygons: list
+    lodo: dict
+    counts: dict
+    sample_sd: dict
+    sample_xy: tuple = ()
+
+
+def locate(samples: Samples, grid):
+    """(row, col, inside) of the samples on ``grid``."""
+    inv = ~grid.transform
+    c, r = inv * (samples.x, samples.y)
+    c, r = np.floor(c), np.floor(r)
+    inside = (r >= 0) & (r < grid.height) & (c >= 0) & (c < grid.width) & np.isfinite(r) & np.isfinite(c)
+    return np.where(inside, r, 0).astype(np.int64), np.where(inside, c, 0).astype(np.int64), inside
+
+
+def state_at(layers: dict, polygons, row, col) -> MapState:
+    """The layers' values at the cells (dask arrays: only the chunks holding a sample are read)."""
+    import dask
+
+    names = ("uscs", "moisture", "density", "temperature", "layer_depth", "dem")
+    got = dask.compute(*(layers[n].vindex[row, col] for n in names), polygons.vindex[row, col]
+                       if hasattr(polygons, "vindex") else np.asarray(polygons)[row, col])
+    cls, w, rho, t, d, z, poly = (np.asarray(v) for v in got)
+    return MapState(row, col, cls.astype(np.uint8), poly.astype(np.int64), w.astype(float), rho.astype(float),
+                    t.astype(float), d.astype(float), z.astype(float))
+
+
+def _interp_offsets(table, offset):
+    """Linear interpolation of (offsets, segments) ``table`` at each segment's ``offset``."""
+    o = np.clip(offset, OFFSETS[0], OFFSETS[-1])
+    j = np.clip(np.searchsorted(OFFSETS, o) - 1, 0, len(OFFSETS) - 2)
+    f = (o - OFFSETS[j]) / (OFFSETS[j + 1] - OFFSETS[j])
+    s = np.arange(table.shape[1])
+    return table[j, s] * (1 - f) + table[j + 1, s] * f
+
+
+def krige_classes(vg: Variogram, segs: pd.DataFrame, still=frozenset()) -> dict:
+    """A :class:`~.spatial.ClassKriging` per class code from the segments that enter the kriging
+    (the classes ``still`` keep mean 0: their data show no correction)."""
+    out = {}
+    use = segs[segs["in_kriging"]]
+    for c, g in use.groupby("uscs"):
+        k = class_kriging(vg, g["x"].to_numpy(), g["y"].to_numpy(), g["offset_mean"].to_numpy(),
+                          g["offset_sd"].to_numpy() ** 2)
+        if k is not None:
+            k.zero_mean = int(c) in still
+            out[int(c)] = k
+    return out
+
+
+def predict_offsets(kriging: dict, vg: Variogram, segs: pd.DataFrame):
+    """Kriged offset mean and sd at the segments (0 and the prior sd where their class has none)."""
+    mean = np.zeros(len(segs))
+    var = np.full(len(segs), vg.sill)
+    for c, k in kriging.items():
+        sel = (segs["uscs"] == c).to_numpy()
+        if sel.any():
+            m, v = k(segs["x"].to_numpy()[sel], segs["y"].to_numpy()[sel])
+            mean[sel], var[sel] = m, v
+    return mean, np.sqrt(np.maximum(var, 0.0))
+
+
+def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, running_gear, *, segment_m: float,
+            range_m: float | None, frozen_below_c: float, source_names=None) -> Analysis:
+    """The analysis of the logs' ``samples`` (in the grid's CRS) on the map's ``layers``."""
+    counts = {"samples_read": int(len(samples) + sum(samples.dropped.values()))}
+    row, col, inside = locate(samples, grid)
+    s = samples.take(inside, "outside the grid")
+    st = state_at(layers, polygons, row[inside], col[inside])
+    soil = np.isin(st.cls, SOIL_CODES)
+    keep = soil & np.isfinite(st.moisture) & np.isfinite(st.density) & np.isfinite(st.temperature) \
+        & np.isfinite(st.layer_depth) & np.isfinite(st.elevation)
+    s = s.take(soil, "on a non-soil class or soil nodata (water, rock, urban, no class)")
+    st = _sub(st, soil)
+    keep = keep[soil]
+    s = s.take(keep, "a map input is nodata at the sample")
+    st = _sub(st, keep)
+    warm = st.temperature >= frozen_below_c
+    s = s.take(warm, f"frozen soil (temperature below {frozen_below_c} degC: a firm surface)")
+    st = _sub(st, warm)
+    if len(s) == 0:
+        raise InputError("no usable sample is left in the logs: " + "; ".join(
+            f"{v} {k}" for k, v in s.dropped.items()), path=", ".join(map(str, source_names or [])), layer="logs")
+    unit = st.cls.astype(np.int64) * 2**32 + st.polygon
+    seg = segment_ids(s.drive, s.x, s.y, unit, segment_m)
+    segs = segment_table(seg, s.x, s.y, s.drive, st.cls, st.polygon, s.rut, s.tractive, s.net, s.grade,
+                         st.elevation)
+    short = ~np.isin(seg, segs.index.to_numpy())
+    s = s.take(~short, "in a segment of fewer than 3 samples")
+    st = _sub(st, ~short)
+    seg = seg[~short]
+    # segment numbers 0 .. n-1 in table order
+    renum = pd.Series(np.arange(len(segs)), index=segs.index)
+    seg = renum.reindex(seg).to_numpy()
+    segs = segs.reset_index(drop=True)
+    counts["samples_used"] = int(len(s))
+    counts["dropped"] = dict(s.dropped)
+    counts["segments"] = int(len(segs))
+    counts["drives"] = int(segs["drive"].nunique())
+    cells = SampleCells(st.cls, st.moisture, st.density, st.temperature, st.layer_depth, seg)
+
+    z_t, mu_t, go_t = forward.predict(cells, OFFSETS)
+    chi2 = misfit(z_t, mu_t, segs)
+    mean, sd, best, cmin = offset_posterior(chi2)
+    j0 = int(np.argmin(np.abs(OFFSETS)))
+    segs["prior_mu_soil"], segs["prior_rut_depth_m"] = mu_t[j0], z_t[j0]
+    segs["prior_go_fraction"] = go_t[j0]
+    segs["residual_mu_soil"] = segs["mu_soil"] - segs["prior_mu_soil"]
+    segs["residual_rut_depth_m"] = segs["rut_depth_m"] - segs["prior_rut_depth_m"]
+    segs["prior_chi2"] = chi2[j0]
+    segs["offset_mean"], segs["offset_sd"], segs["offset_best"], segs["chi2_min"] = mean, sd, best, cmin
+    for k, v in identify_segments(segs, running_gear).items():
+        segs[k] = v
+
+    polygons_out = class_test(forward, cells, segs)
+    wrong = {p["polygon"] for p in polygons_out if p["verdict"] == "wrong class"}
+    segs["in_kriging"] = ~segs["polygon"].isin(wrong) & np.isfinite(segs["offset_mean"])
+    use = segs[segs["in_kriging"]]
+    x0, y0, x1, y1 = grid.bounds
+    vg = fit_variogram(use["x"].to_numpy(), use["y"].to_numpy(), use["offset_mean"].to_numpy(),
+                       use["offset_sd"].to_numpy() ** 2, use["uscs"].to_numpy(),
+                       max_lag=float(np.hypot(x1 - x0, y1 - y0)) / 3.0, min_lag=max(segment_m, max(grid.res)),
+                       range_m=range_m)
+    departs = structure_test(segs)
+    still = frozenset(c for c, t in departs.items() if not t["departs"])
+    kriging = krige_classes(vg, segs, still)
+    km, ksd = predict_offsets(kriging, vg, segs)
+    segs["corr_offset_mean"], segs["corr_offset_sd"] = km, ksd
+    segs["corrected_mu_soil"] = _interp_offsets(mu_t, km)
+    segs["corrected_rut_depth_m"] = _interp_offsets(z_t, km)
+    lodo = leave_one_drive_out(vg, segs, mu_t, z_t, still)
+    counts["classes"] = {codes.USCS_CLASSES[c - 1]: t for c, t in departs.items()}
+    return Analysis(segs, cells, vg, kriging, polygons_out, lodo, counts, segs.attrs.get("sample_sd", {}),
+                    (s.x, s.y))
+
+
+def structure_test(segs: pd.DataFrame) -> dict:
+    """Per class code: do its segments' offsets depart from 0 beyond their errors? chi2 = sum of
+    (mean / sd)^2 over its kriged segments against its count (Bonferroni over the classes). A
+    class that does not gets no correction (its kriging keeps the variance, mean 0)."""
+    from scipy.stats import chi2 as chi2_dist
+
+    use = segs[segs["in_kriging"]]
+    groups = list(use.groupby("uscs"))
+    level = STRUCTURE_TEST_P / max(len(groups), 1)
+    out = {}
+    for c, g in groups:
+        stat = float(((g["offset_mean"] / g["offset_sd"]) ** 2).sum())
+        p = float(chi2_dist.sf(stat, len(g)))
+        out[int(c)] = {"segments": int(len(g)), "chi2": round(stat, 2), "p_value": p, "level": level,
+                       "departs": bool(p < level)}
+    return out
+
+
+def _sub(st: MapState, keep) -> MapState:
+    return MapState(*(getattr(st, k)[keep] for k in ("row", "col", "cls", "polygon", "moisture", "density",
+                                                     "temperature", "layer_depth", "elevation")))
+
+
+def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list:
+    """Per soil polygon with segments: its class's misfit at the best offset of each segment, and,
+    where that rejects the class, the database class that fits best (``verdict``: consistent |
+    wrong class | unexplained)."""
+    from scipy.stats import chi2 as chi2_dist
+
+    out = []
+    for (poly, c), g in segs.groupby(["polygon", "uscs"]):
+        n = len(g)
+        fit = float(np.nansum(g["chi2_min"]))
+        row = {"polygon": int(poly), "uscs": codes.USCS_CLASSES[int(c) - 1], "segments": n,
+               "chi2_labelled": round(fit, 2), "chi2_limit": None, "verdict": "too few segments",
+               "best_class": None, "chi2_best": None,
+               "offset_mean_pct": round(float(np.average(g["offset_mean"], weights=1 / g["offset_sd"] ** 2)), 3)}
+        if n >= CLASS_TEST_MIN_SEGMENTS:
+            limit = float(chi2_dist.ppf(CLASS_TEST_P, n))
+            row["chi2_limit"] = round(limit, 2)
+            row["verdict"] = "consistent"
+            if fit > limit:
+                sel = segs.index.isin(g.index)
+                mask = np.isin(cells.seg, np.flatnonzero(sel))
+                sub = cells.subset(mask)
+                renum = np.full(len(segs), -1)
+                renum[np.flatnonzero(sel)] = np.arange(n)
+                sub = SampleCells(sub.cls, sub.moisture, sub.density, sub.temperature, sub.layer_depth,
+                                  renum[sub.seg])
+                alt = class_misfit(forward, sub, g.reset_index(drop=True), [k for k in SOIL_CODES if k != c])
+                best = min(alt, key=alt.get)
+                row["best_class"], row["chi2_best"] = codes.USCS_CLASSES[best - 1], round(alt[best], 2)
+                row["verdict"] = "wrong class" if alt[best] <= limit else "unexplained"
+        out.append(row)
+    return out
+
+
+def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=frozenset()) -> dict:
+    """Each drive's segments predicted from the other drives (the same variogram): the prior's and
+    the corrected RMSE of mu_soil and rut depth against the observed segment means, per drive and
+    pooled; the per-segment predictions go into ``segs`` (``lodo_*``)."""
+    lodo_mu = np.full(len(segs), np.nan)
+    lodo_z = np.full(len(segs), np.nan)
+    lodo_off = np.full(len(segs), np.nan)
+    drives = list(dict.fromkeys(segs["drive"]))
+    per = []
+    for d in drives:
+        held = (segs["drive"] == d).to_numpy()
+        others = segs.copy()
+        others["in_kriging"] = others["in_kriging"] & ~held
+        kr = krige_classes(vg, others, still)
+        m, _ = predict_offsets(kr, vg, segs[held])
+        lodo_off[held] = m
+        idx = np.flatnonzero(held)
+        lodo_mu[held] = _interp_offsets(mu_t[:, idx], m)
+        lodo_z[held] = _interp_offsets(z_t[:, idx], m)
+    segs["lodo_offset"], segs["lodo_mu_soil"], segs["lodo_rut_depth_m"] = lodo_off, lodo_mu, lodo_z
+
+    def rmse(a, b):
+        return float(np.sqrt(np.mean((a - b) ** 2))) if len(a) else None
+
+    for d in drives:
+        g = segs[segs["drive"] == d]
+        per.append({"drive": d, "segments": int(len(g)),
+                    "rmse_mu_soil_prior": rmse(g["mu_soil"], g["prior_mu_soil"]),
+                    "rmse_mu_soil_corrected": rmse(g["mu_soil"], g["lodo_mu_soil"]),
+                    "rmse_rut_depth_m_prior": rmse(g["rut_depth_m"], g["prior_rut_depth_m"]),
+                    "rmse_rut_depth_m_corrected": rmse(g["rut_depth_m"], g["lodo_rut_depth_m"])})
+    pooled = {"rmse_mu_soil_prior": rmse(segs["mu_soil"], segs["prior_mu_soil"]),
+              "rmse_mu_soil_corrected": rmse(segs["mu_soil"], segs["lodo_mu_soil"]),
+              "rmse_rut_depth_m_prior": rmse(segs["rut_depth_m"], segs["prior_rut_depth_m"]),
+              "rmse_rut_depth_m_corrected": rmse(segs["rut_depth_m"], segs["lodo_rut_depth_m"])}
+    for q in ("mu_soil", "rut_depth_m"):
+        p, c = pooled[f"rmse_{q}_prior"], pooled[f"rmse_{q}_corrected"]
+        pooled[f"gain_{q}"] = (1.0 - c / p) if p else None
+    return {"method": "each drive's segments predicted by kriging the other drives' offsets (same variogram), "
+                      "scored against the observed segment means", "pooled": pooled, "drives": per}
