@@ -64,6 +64,9 @@ stochastic: $(STAMP)  ## stochastic maps of the sample theatre (100 samples, see
 	$(BIN)/python scripts/stochastic_figures.py
 
 .PHONY: compare
+assimilate-demo: $(STAMP)  ## the assimilation loop on the sample theatre (hidden wet patch, drives along routes): docs/assimilation-sample.png (out/assimilate)
+	$(BIN)/python scripts/assimilate_demo.py
+
 compare: $(STAMP)  ## map the sample theatre with both soil models and compare them (out/sample_compare)
 	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/sample --overwrite --quiet
 	$(BIN)/ngnrmm-map run configs/sample.yaml --model cone_index --out out/sample_ci --overwrite --quiet

@@ -82,9 +82,8 @@ def drive_paths(seed=0, n_drives=5, step_m=10.0):
 
 
 def truth_at(truth, x, y):
-    inv = ~TRANSFORM
-    c, r = inv * (np.asarray(x), np.asarray(y))
-    r, c = np.floor(r).astype(int), np.floor(c).astype(int)
+    c = np.floor((np.asarray(x) - X0) / RES).astype(int)
+    r = np.floor((Y0 - np.asarray(y)) / RES).astype(int)
     return {k: v[r, c] for k, v in truth.items()}, r, c
 
 

@@ -65,9 +65,9 @@ class Analysis:
 
 def locate(samples: Samples, grid):
     """(row, col, inside) of the samples on ``grid``."""
-    inv = ~grid.transform
-    c, r = inv * (samples.x, samples.y)
-    c, r = np.floor(c), np.floor(r)
+    t = grid.transform                      # north-up (the target grid's rule)
+    c = np.floor((samples.x - t.c) / t.a)
+    r = np.floor((samples.y - t.f) / t.e)
     inside = (r >= 0) & (r < grid.height) & (c >= 0) & (c < grid.width) & np.isfinite(r) & np.isfinite(c)
     return np.where(inside, r, 0).astype(np.int64), np.where(inside, c, 0).astype(np.int64), inside
 

@@ -1,0 +1,196 @@
+"""``assimilate``: the log reader's errors, the segment and offset arithmetic by hand, and the loop on
+a theatre with a hidden truth (tests/assim_synth.py): a wet patch found where it is, a control
+(truth = prior) left alone, a mislabelled polygon named, the new folder a complete run."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import rasterio
+from click.testing import CliRunner
+
+import assim_synth as S
+from ngnrmm_map.assimilate.inversion import OFFSETS, offset_posterior
+from ngnrmm_map.assimilate.logs import read_logs
+from ngnrmm_map.assimilate.segments import segment_ids
+from ngnrmm_map.cli.main import cli
+from ngnrmm_map.errors import InputError
+
+PATCH_RC, PATCH_R, WET, DRIVES = (64, 45), 1000.0, 6.0, 8
+
+
+# --------------------------------------------------------------------------- by hand
+def test_offset_summary_of_a_gaussian_likelihood_is_its_mean_and_sd():
+    # chi2 = ((d - 3) / 0.5)^2: the 1-sigma set is [2.5, 3.5]; chi2(0) - chi2_min = 36, so the
+    # likelihood ratio gives sd = 3 / 6 = 0.5, the Gaussian's own
+    chi2 = ((OFFSETS - 3.0) / 0.5)[:, None] ** 2
+    mean, sd, best, cmin = offset_posterior(chi2)
+    assert mean[0] == pytest.approx(3.0, abs=0.02)
+    assert sd[0] == pytest.approx(0.5, abs=0.01)
+    assert best[0] == 3.0 and cmin[0] == 0.0
+
+
+def test_offset_summary_of_a_one_sided_likelihood_is_no_change():
+    # flat for d <= 1.5 (a dry clay: no rut at any drier state), rising beyond: the data say "not
+    # wetter than ~2"; the summary is 0 with the distance to the set's upper bound (2.5) as sd
+    chi2 = np.where(OFFSETS <= 1.5, 0.0, (OFFSETS - 1.5) ** 2)[:, None]
+    mean, sd, _, _ = offset_posterior(chi2)
+    assert mean[0] == 0.0
+    assert sd[0] == pytest.approx(2.5)
+
+
+def test_offset_summary_of_a_flat_likelihood_weighs_nothing():
+    mean, sd, _, _ = offset_posterior(np.zeros((len(OFFSETS), 1)))
+    assert mean[0] == 0.0 and sd[0] == OFFSETS[-1] - OFFSETS[0]
+
+
+def test_segments_break_every_segment_m_at_class_changes_and_gaps():
+    x = np.arange(0.0, 200.0, 10.0)           # 20 samples, 10 m apart
+    y = np.zeros_like(x)
+    drive = np.array(["a"] * 20, dtype=object)
+    unit = np.where(x < 120, 1, 2)            # class change at 120 m
+    x[15:] += 500.0                           # a 510 m gap after the 15th sample
+    seg = segment_ids(drive, x, y, unit, 50.0)
+    # 0-40 m, 50-90 m, 100-110 m (class 1); 120-140 m (class 2); after the gap: 650-690 m
+    assert seg.tolist() == [0] * 5 + [1] * 5 + [2] * 2 + [3] * 3 + [4] * 5
+
+
+# --------------------------------------------------------------------------- the log reader
+def _log(tmp_path, rows, name="log.csv"):
+    p = tmp_path / name
+    pd.DataFrame(rows).to_csv(p, index=False)
+    return p
+
+
+GOOD = {"drive_id": ["a", "a", "a"], "time_s": [0, 1, 2], "x": [1.0, 2.0, 3.0], "y": [0.0, 0.0, 0.0],
+        "ground_speed_mps": [5.0, 5.0, 5.0], "mr_coef": [0.05, 0.05, 0.05], "rut_depth_m": [0.02, 0.02, 0.02]}
+
+
+def test_log_with_an_unknown_column_names_file_and_column(tmp_path):
+    p = _log(tmp_path, {**GOOD, "slope": [1, 2, 3]})
+    with pytest.raises(InputError, match=r"layer 'slope'.*log.csv.*unknown column"):
+        read_logs([p], 15000.0)
+
+
+def test_log_cell_that_is_not_a_number_names_row_and_column(tmp_path):
+    p = _log(tmp_path, {**GOOD, "rut_depth_m": [0.02, "deep", 0.02]})
+    with pytest.raises(InputError, match=r"layer 'rut_depth_m'.*row 2"):
+        read_logs([p], 15000.0)
+
+
+def test_log_time_running_backwards_names_the_row(tmp_path):
+    p = _log(tmp_path, {**GOOD, "time_s": [0, 5, 3]})
+    with pytest.raises(InputError, match=r"layer 'time_s'.*time runs backwards at data row 3"):
+        read_logs([p], 15000.0)
+
+
+def test_log_standing_and_blank_samples_are_dropped_and_counted(tmp_path):
+    p = _log(tmp_path, {**GOOD, "ground_speed_mps": [5.0, 0.0, 5.0], "mr_coef": [0.05, 0.05, None]})
+    s = read_logs([p], 15000.0)
+    assert len(s) == 1
+    assert sum(s.dropped.values()) == 2
+
+
+def test_wheel_power_is_mu_times_weight_times_speed(tmp_path):
+    rows = {k: v for k, v in GOOD.items() if k != "mr_coef"}
+    p = _log(tmp_path, {**rows, "wheel_power_W": [7500.0, 7500.0, 7500.0]})
+    s = read_logs([p], 15000.0)
+    # P / (W v) = 7500 / (15000 x 5) = 0.1, with the grade still in it (net False)
+    assert np.allclose(s.tractive, 0.1) and not s.net.any()
+
+
+# --------------------------------------------------------------------------- the loop
+def _prior(tmp_path, seed, prior=None):
+    from ngnrmm_map.config import load_run
+    from ngnrmm_map.pipeline import run_pipeline
+
+    prior = S.prior_layers(seed) if prior is None else prior
+    cfg = S.write_theatre(tmp_path / "theatre", prior)
+    run_pipeline(load_run(cfg), out_dir=tmp_path / "prior", progress=False)
+    return prior
+
+
+def _significant(folder):
+    with rasterio.open(folder / "correction_moisture_pct_mean.tif") as ds:
+        m = ds.read(1, masked=True).filled(np.nan)
+    with rasterio.open(folder / "correction_moisture_pct_sd.tif") as ds:
+        sd = ds.read(1, masked=True).filled(np.nan)
+    return np.abs(m) >= 2 * sd
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_wet_patch_is_found_where_it_is_and_a_control_adds_nothing(tmp_path, seed):
+    from ngnrmm_map.assimilate import assimilate
+
+    prior = _prior(tmp_path, seed)
+    patch = S.wet_patch(PATCH_RC, PATCH_R, WET)
+    truth = {**prior, "moisture": prior["moisture"] + patch}
+    S.simulate_logs(truth, tmp_path / "wet.csv", seed, n_drives=DRIVES)
+    S.simulate_logs(prior, tmp_path / "control.csv", seed, n_drives=DRIVES)
+    assimilate(tmp_path / "prior", [tmp_path / "wet.csv"], tmp_path / "wet", progress=False)
+    assimilate(tmp_path / "prior", [tmp_path / "control.csv"], tmp_path / "control", progress=False)
+    sig = _significant(tmp_path / "wet")
+    inside = patch > 0.5 * WET
+    iou = (sig & inside).sum() / (sig | inside).sum()
+    assert iou >= 0.5, f"seed {seed}: IoU {iou:.2f}"
+    control = _significant(tmp_path / "control")
+    assert control.mean() <= 0.02, f"seed {seed}: control significant on {100 * control.mean():.1f} %"
+    # held out drive by drive, the corrected map predicts the logs better than the prior
+    rep = json.loads((tmp_path / "wet/assimilation.json").read_text())["lodo"]["pooled"]
+    assert rep["gain_rut_depth_m"] > 0.3 and rep["gain_mu_soil"] > 0.3, rep
+
+
+def test_mislabelled_polygon_is_named(tmp_path):
+    from ngnrmm_map.assimilate import assimilate
+
+    # a polygon of the soil map labelled CH (fat clay) that is silt (ML) in truth
+    prior = S.prior_layers(0)
+    prior["uscs"][40:90, 20:60] = 13
+    prior["density"] = np.where(prior["uscs"] == S.CL, 1.5, 1.4)
+    _prior(tmp_path, 0, prior)
+    truth = dict(prior)
+    truth["uscs"] = np.where(prior["uscs"] == 13, S.ML, prior["uscs"]).astype(np.uint8)
+    S.simulate_logs(truth, tmp_path / "logs.csv", 0, n_drives=DRIVES)
+    m = assimilate(tmp_path / "prior", [tmp_path / "logs.csv"], tmp_path / "new", progress=False)
+    wrong = [p for p in m["assimilation"]["disagreeing_polygons"] if p["verdict"] == "wrong class"]
+    assert [p["uscs"] for p in wrong] == ["CH"], m["assimilation"]["disagreeing_polygons"]
+    assert wrong[0]["best_class"] == "ML"
+
+
+def test_new_folder_is_a_complete_run_that_config_reproduces(tmp_path):
+    prior = _prior(tmp_path, 1)
+    truth = {**prior, "moisture": prior["moisture"] + S.wet_patch(PATCH_RC, PATCH_R, WET)}
+    S.simulate_logs(truth, tmp_path / "logs.csv", 1, n_drives=5)
+    r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "logs.csv"),
+                                 "--out", str(tmp_path / "new"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    assert "leave-one-drive-out RMSE" in r.output
+    new = tmp_path / "new"
+    m = json.loads((new / "manifest.json").read_text())
+    for name in m["outputs"]:
+        assert (new / name).exists(), name
+        if name.endswith(".tif"):
+            with rasterio.open(new / name) as ds:
+                assert ds.tags()["run_id"] == m["run_id"], name
+    assert {"drives.gpkg", "assimilation.json", "config.yaml", "correction_moisture_pct_mean.tif"} <= set(m["outputs"])
+    assert str(tmp_path / "new") in m["run"]["config_file"]
+    r = CliRunner().invoke(cli, ["run", str(new / "config.yaml"), "--out", str(tmp_path / "again"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    for name in ("go_nogo.tif", "speed_made_good_kph.tif"):
+        with rasterio.open(new / name) as a, rasterio.open(tmp_path / "again" / name) as b:
+            assert np.array_equal(a.read(1), b.read(1)), name
+    # the prior run is never changed, and the new folder may not be inside it
+    r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "logs.csv"),
+                                 "--out", str(tmp_path / "prior" / "sub")])
+    assert r.exit_code == 2 and "prior run" in r.output
+
+
+def test_logs_outside_the_grid_only_exit_2(tmp_path):
+    _prior(tmp_path, 0)
+    p = _log(tmp_path, {**GOOD, "x": [1.0, 2.0, 3.0]})
+    r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(p), "--out", str(tmp_path / "new")])
+    assert r.exit_code == 2
+    assert "no usable sample" in r.output and "outside the grid" in r.output
