@@ -340,6 +340,44 @@ def stochastic_run(workdir: Path, chunks: int, threads: int, side: int = 2048, s
     return out
 
 
+def assimilation_run(work: Path, prior: Path, n_samples: int = 100_000, drives: int = 20, seed: int = 0) -> dict:
+    """``assimilate`` of ``n_samples`` log samples (``drives`` straight drives across the theatre,
+    10 m apart, rut depth and motion resistance drawn near the map's) onto the finished default
+    run ``prior``: wall time, its peak RSS above the process's before, per cell."""
+    import pandas as pd
+    import rasterio
+
+    from ngnrmm_map.assimilate import assimilate
+
+    rng = np.random.default_rng(seed)
+    with rasterio.open(work / "dem.tif") as ds:
+        b = ds.bounds
+    per = n_samples // drives
+    rows = []
+    for d in range(drives):
+        x0, y0 = rng.uniform(b.left, b.right), rng.uniform(b.bottom, b.top)
+        ang = rng.uniform(0, 2 * np.pi)
+        s = np.arange(per) * 10.0
+        x = np.clip(x0 + s * np.cos(ang), b.left + 1, b.right - 1)
+        y = np.clip(y0 + s * np.sin(ang), b.bottom + 1, b.top - 1)
+        rows.append(pd.DataFrame({"drive_id": f"d{d}", "time_s": s / 5.0, "x": x, "y": y, "ground_speed_mps": 5.0,
+                                  "mr_coef": rng.normal(0.04, 0.01, per), "rut_depth_m": rng.normal(0.03, 0.008, per)}))
+    logs = work / "bench_logs.csv"
+    pd.concat(rows).to_csv(logs, index=False)
+    import psutil
+    base = psutil.Process().memory_info().rss
+    with RssSampler() as m:
+        t = time.perf_counter()
+        man = assimilate(prior, [logs], work / "assimilated", overwrite=True, progress=False)
+        wall = time.perf_counter() - t
+    cells = man["grid"]["width"] * man["grid"]["height"] if "grid" in man else None
+    return {"assimilate_s": round(wall, 2), "assimilate_log_samples": int(per * drives),
+            "assimilate_samples_used": man["assimilation"]["counts"]["samples_used"],
+            "assimilate_peak_rss_mb": round(m.peak / 2**20, 1),
+            "assimilate_rss_above_start_bytes_per_cell": (round((m.peak - base) / cells, 2) if cells else None),
+            "assimilate_timings_s": man["assimilation"].get("timings_s")}
+
+
 def _window(folder: Path, side: int):
     """The ``side`` x ``side`` top-left window of the generated theatre's inputs, in the pipeline's
     dtypes, and its grade by numpy gradient (float32)."""
@@ -372,6 +410,8 @@ def main(argv=None):
     ap.add_argument("--no-heading", action="store_true", help="skip the by-heading run (quick iterations)")
     ap.add_argument("--no-stochastic-run", action="store_true",
                     help="skip the measured 100-sample run of a 2048^2 theatre")
+    ap.add_argument("--no-assimilate", action="store_true",
+                    help="skip assimilate of 10^5 log samples onto the default (by-heading) run")
     a = ap.parse_args(argv)
 
     import dask
@@ -401,6 +441,9 @@ def main(argv=None):
             man_h = run_pipeline(run_heading, out_dir=work / "run_heading", overwrite=True, progress=False)
             res["by_heading_s"] = round(time.perf_counter() - t, 2)
             res["by_heading_timings_s"] = man_h["timings_s"]
+            if not a.no_assimilate:
+                res.update(assimilation_run(work, work / "run_heading"))
+                res["ratio_assimilate"] = round(res["assimilate_s"] / res["by_heading_s"], 3)
     res["compile_s"] = man["timings_s"]["compile_s"]
     res["timings_s"] = man["timings_s"]
     res["ratio_self"] = round(res["pipeline_s"] / res["io_floor_s"], 3)

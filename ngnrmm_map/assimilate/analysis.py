@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -122,7 +123,7 @@ def predict_offsets(kriging: dict, vg: Variogram, segs: pd.DataFrame):
 def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, running_gear, *, segment_m: float,
             range_m: float | None, frozen_below_c: float, source_names=None) -> Analysis:
     """The analysis of the logs' ``samples`` (in the grid's CRS) on the map's ``layers``."""
-    counts = {"samples_read": int(len(samples) + sum(samples.dropped.values()))}
+    counts: dict[str, Any] = {"samples_read": int(len(samples) + sum(samples.dropped.values()))}
     row, col, inside = locate(samples, grid)
     s = samples.take(inside, "outside the grid")
     st = state_at(layers, polygons, row[inside], col[inside])
@@ -243,7 +244,7 @@ def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list
                 sub = SampleCells(sub.cls, sub.moisture, sub.density, sub.temperature, sub.layer_depth,
                                   renum[sub.seg])
                 alt = class_misfit(forward, sub, g.reset_index(drop=True), [k for k in SOIL_CODES if k != c])
-                best = min(alt, key=alt.get)
+                best = min(alt, key=lambda k: alt[k])
                 row["best_class"], row["chi2_best"] = codes.USCS_CLASSES[best - 1], round(alt[best], 2)
                 row["verdict"] = "wrong class" if alt[best] <= limit else "unexplained"
         out.append(row)

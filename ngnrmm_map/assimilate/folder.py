@@ -23,6 +23,7 @@ import shutil
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -148,10 +149,14 @@ def write_rasters(field: CorrectionField, layers, grid, chunks, folder: Path, ru
 
     specs = [MEAN, SD, CORRECTED] + ([POSTERIOR_SD] if field.prior_sd is not None else [])
     args = [layers["uscs"], layers["moisture"]] + ([sd_layer] if sd_layer is not None else [])
-    stack = da.map_blocks(lambda *a, block_info=None: field.block(*a, block_info=block_info), *args,
+    def block(cls, w, *sd, block_info=None):
+        return field.block(cls, w, sd[0] if sd else None, block_info=block_info)
+
+    stack = da.map_blocks(block, *args,
                           dtype=np.float32, new_axis=0, chunks=((4,),) + layers["uscs"].chunks)
     lock = threading.Lock()
-    datasets, targets = [], []
+    datasets: list = []
+    targets: list[Any] = []
     bs = blocksize(chunks)
     try:
         for spec in specs:
@@ -255,7 +260,7 @@ class Addenda:
             return v
         m = fix(m)
         m["assimilation"] = {k: self.report[k] for k in ("prior_run", "logs", "counts", "correction", "lodo",
-                                                       "disagreeing_polygons")}
+                                                       "disagreeing_polygons", "timings_s")}
         m["assimilation"]["report"] = "assimilation.json"
         return m
 
@@ -349,7 +354,9 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
         raise InputError("not found or not a folder", path=run_dir, layer="RUN_DIR")
     run, prior_manifest = prior_run(run_dir)
     _check_out(run_dir, out)
-    if run.model.name != "simple_terramechanics":
+    from ..models import model_spec
+
+    if "sinkage_m" not in (n for n, _ in model_spec(run.model.name).outputs):
         raise ConfigError(f"run '{run_dir}' uses the {run.model.name} model; assimilate inverts the Simple "
                           "Terramechanics cell (its sinkage and motion resistance): assimilate a "
                           "simple_terramechanics run")

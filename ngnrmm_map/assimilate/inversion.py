@@ -28,6 +28,7 @@ n and k beside it (:mod:`ngnrmm_map.identify.vehicle_sensor`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -62,10 +63,10 @@ class Forward:
     """The logging vehicle on the map: ``db``, ``gear`` (a :class:`~ngnrmm_map.models.gear.Gear`),
     the map's model ``options`` and compiled ``terms``."""
 
-    db: object
-    gear: object
-    options: object
-    terms: object
+    db: Any
+    gear: Any
+    options: Any
+    terms: Any
 
     def predict(self, cells: SampleCells, offsets, cls=None):
         """Segment-mean sinkage [m] and motion-resistance coefficient [-] at each offset: arrays

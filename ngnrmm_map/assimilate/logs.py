@@ -31,6 +31,7 @@ reason: outside the grid, not moving (speed below :data:`MIN_SPEED_MPS`), a blan
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -83,8 +84,8 @@ class Samples:
 
     def subset(self, index) -> "Samples":
         """The samples ``index`` selects (a mask or an order), with the same counts."""
-        return Samples(**{k: getattr(self, k)[index] for k in ARRAYS}, dropped=dict(self.dropped),
-                       files=self.files)
+        arrays: dict[str, Any] = {k: getattr(self, k)[index] for k in ARRAYS}
+        return Samples(**arrays, dropped=dict(self.dropped), files=self.files)
 
 
 def _error(problem, path, column):
@@ -159,7 +160,8 @@ def read_logs(paths, weight_N: float) -> Samples:
         s, good = _one_file(p, weight_N, i)
         parts.append(s)
         ok.append(good)
-    s = Samples(**{k: np.concatenate([getattr(q, k) for q in parts]) for k in ARRAYS},
+    arrays: dict[str, Any] = {k: np.concatenate([getattr(q, k) for q in parts]) for k in ARRAYS}
+    s = Samples(**arrays,
                 files={k: v for q in parts for k, v in q.files.items()})
     s = s.take(np.concatenate(ok), "a blank required value (drive_id, time_s, x, y, speed, rut depth, resistance)")
     s = s.take(s.speed >= MIN_SPEED_MPS, f"standing (ground speed below {MIN_SPEED_MPS} m/s)")
