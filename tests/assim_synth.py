@@ -1,8 +1,8 @@
 """A test theatre with a hidden truth, and vehicle logs simulated from the truth by ``predict``.
 
-The theatre (128 x 128 cells of 30 m): lean clay (CL, 1.5 g/cm3) on the west two thirds, silt (ML,
-1.4 g/cm3) on the east third, rolling hills (slopes up to ~25 %). The prior map's moisture is a
-smooth field near 19 % (CL) and 20 % (ML). The truth differs by a wet patch (+``wet`` %-points in a
+The theatre (128 x 128 cells of 30 m): silt (ML, 1.4 g/cm3) on the west two thirds, lean clay (CL,
+1.5 g/cm3) on the east third, hills (slopes up to ~50 %). The prior map's moisture is a smooth
+field near 19 %. The truth differs by a wet patch (+``wet`` %-points in a
 disc of ``radius_m`` with Gaussian edges) and, optionally, by a mislabelled polygon: a block the
 prior map calls CL is ML in truth. The logs are ``predict`` rows (the table path, not the map's) at
 the truth's state of each sample's cell, with the noise of the issue: rut depth sd 5 % + 5 mm,
@@ -35,14 +35,16 @@ def xy_of(rows, cols):
 def prior_layers(seed=0):
     rng = np.random.default_rng(1000 + seed)
     yy, xx = np.mgrid[0:N, 0:N].astype(float)
-    cls = np.full((N, N), CL, np.uint8)
-    cls[:, 86:] = ML
+    cls = np.full((N, N), ML, np.uint8)
+    cls[:, 86:] = CL
     dem = 200.0 + 0.0 * xx
     for _ in range(14):
         cy, cx = rng.uniform(0, N, 2)
-        h, s = rng.uniform(15, 40), rng.uniform(6, 14)
+        h, s = rng.uniform(60, 160), rng.uniform(6, 14)
         dem += h * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * s * s))
-    w = np.where(cls == CL, 19.0, 20.0) + 1.0 * np.sin(xx / 23.0) * np.cos(yy / 31.0)
+    # a steep hill under the wet patch's site (slopes to ~40 %): cells near the traction limit
+    dem += 150.0 * np.exp(-((xx - 45) ** 2 + (yy - 64) ** 2) / (2 * 8.0 ** 2))
+    w = np.where(cls == CL, 19.0, 19.0) + 1.0 * np.sin(xx / 23.0) * np.cos(yy / 31.0)
     rho = np.where(cls == CL, 1.5, 1.4)
     return {"uscs": cls, "dem": dem, "moisture": w, "density": rho}
 
@@ -69,15 +71,24 @@ def write_theatre(folder: Path, layers, vehicle=VEHICLE) -> Path:
     return p
 
 
-def drive_paths(seed=0, n_drives=5, step_m=10.0):
-    """Drives crossing the theatre west to east at several latitudes, with a wiggle: (drive, x, y)."""
+def drive_paths(seed=0, n_drives=6, step_m=10.0):
+    """Drives across the theatre, half west to east and half north to south (a grid whose lines
+    cross), each with a wiggle: [(drive, x, y)]."""
     rng = np.random.default_rng(2000 + seed)
     out = []
-    fracs = np.linspace(0.12, 0.88, n_drives) + rng.uniform(-0.03, 0.03, n_drives)
-    for d, f in enumerate(fracs):
-        x = np.arange(X0 + 2 * RES, X0 + (N - 2) * RES, step_m)
-        y = Y0 - f * N * RES + 120.0 * np.sin((x - X0) / 400.0 + rng.uniform(0, 6))
-        out.append((f"d{d + 1}", x, y))
+    n_we = (n_drives + 1) // 2
+    for k in range(n_drives):
+        across = k < n_we
+        m = n_we if across else n_drives - n_we
+        f = (k % n_we if across else k - n_we) + 1
+        f = f / (m + 1) + rng.uniform(-0.03, 0.03)
+        s = np.arange(2 * RES, (N - 2) * RES, step_m)
+        wiggle = 120.0 * np.sin(s / 400.0 + rng.uniform(0, 6))
+        if across:
+            x, y = X0 + s, Y0 - f * N * RES + wiggle
+        else:
+            x, y = X0 + f * N * RES + wiggle, Y0 - s
+        out.append((f"d{k + 1}", x, y))
     return out
 
 
@@ -101,7 +112,7 @@ def predict_truth(truth, x, y, vehicle=VEHICLE):
     return predict_frame(df, db=db), r, c
 
 
-def simulate_logs(truth, path: Path, seed=0, n_drives=5, vehicle=VEHICLE) -> pd.DataFrame:
+def simulate_logs(truth, path: Path, seed=0, n_drives=6, vehicle=VEHICLE) -> pd.DataFrame:
     """Write the logs CSV; returns the noise-free truth per sample (drive, x, y, rut, mu)."""
     rng = np.random.default_rng(3000 + seed)
     rows, clean = [], []

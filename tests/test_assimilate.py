@@ -19,7 +19,7 @@ from ngnrmm_map.assimilate.segments import segment_ids
 from ngnrmm_map.cli.main import cli
 from ngnrmm_map.errors import InputError
 
-PATCH_RC, PATCH_R, WET, DRIVES = (64, 45), 1000.0, 6.0, 8
+PATCH_RC, PATCH_R, WET, DRIVES = (64, 45), 1000.0, 6.0, 6
 
 
 # --------------------------------------------------------------------------- by hand
@@ -121,26 +121,77 @@ def _significant(folder):
     return np.abs(m) >= 2 * sd
 
 
+def _segment_truth(folder, clean):
+    """Per segment of ``folder``'s drives.gpkg: the noise-free rut depth and mu_soil (the mean of
+    the clean samples on its path), and its distance to the nearest other drive [m]."""
+    import geopandas as gpd
+
+    g = gpd.read_file(folder / "drives.gpkg")
+    key = {(d, round(x, 3), round(y, 3)): (z, m) for d, x, y, z, m in
+           zip(clean["drive"], clean["x"], clean["y"], clean["rut"], clean["mu"])}
+    tz, tm = [], []
+    for d, geom in zip(g["drive"], g.geometry):
+        vals = [key[(d.split(":", 1)[1], round(x, 3), round(y, 3))] for x, y in dict.fromkeys(geom.coords)]
+        tz.append(np.mean([v[0] for v in vals]))
+        tm.append(np.mean([v[1] for v in vals]))
+    g["true_rut"], g["true_mu"] = tz, tm
+    g["to_others_m"] = np.nan
+    for d in g["drive"].unique():
+        mine = (g["drive"] == d).to_numpy()
+        g.loc[mine, "to_others_m"] = g[mine].geometry.distance(g[~mine].geometry.union_all()).to_numpy()
+    return g
+
+
+def _go(folder):
+    with rasterio.open(folder / "go_nogo.tif") as ds:
+        return ds.read(1)
+
+
 @pytest.mark.parametrize("seed", range(5))
-def test_wet_patch_is_found_where_it_is_and_a_control_adds_nothing(tmp_path, seed):
+def test_wet_patch_is_found_predicted_and_mapped_and_a_control_adds_nothing(tmp_path, seed):
+    """The issue's criteria on one seed: IoU of the significant region with the patch >= 0.5; on
+    held-out-drive segments within one length scale of the other drives the RMSE of rut depth and
+    of mu_soil against the noise-free truth falls by >= 50 %; >= 20 % of the undriven patch cells
+    whose GO/NOGO the prior has wrong are right after; the control's significant area <= 2 %."""
     from ngnrmm_map.assimilate import assimilate
+    from ngnrmm_map.config import load_run
+    from ngnrmm_map.pipeline import run_pipeline
 
     prior = _prior(tmp_path, seed)
     patch = S.wet_patch(PATCH_RC, PATCH_R, WET)
     truth = {**prior, "moisture": prior["moisture"] + patch}
-    S.simulate_logs(truth, tmp_path / "wet.csv", seed, n_drives=DRIVES)
+    clean = S.simulate_logs(truth, tmp_path / "wet.csv", seed, n_drives=DRIVES)
     S.simulate_logs(prior, tmp_path / "control.csv", seed, n_drives=DRIVES)
     assimilate(tmp_path / "prior", [tmp_path / "wet.csv"], tmp_path / "wet", progress=False)
     assimilate(tmp_path / "prior", [tmp_path / "control.csv"], tmp_path / "control", progress=False)
+    run_pipeline(load_run(S.write_theatre(tmp_path / "truth", truth)), out_dir=tmp_path / "truth_run", progress=False)
+
     sig = _significant(tmp_path / "wet")
     inside = patch > 0.5 * WET
     iou = (sig & inside).sum() / (sig | inside).sum()
     assert iou >= 0.5, f"seed {seed}: IoU {iou:.2f}"
+
+    rep = json.loads((tmp_path / "wet/assimilation.json").read_text())
+    g = _segment_truth(tmp_path / "wet", clean)
+    near = g[g["to_others_m"] <= rep["variogram"]["len_scale_m"]]
+    assert len(near) > 50
+    for q, t in (("rut_depth_m", "true_rut"), ("mu_soil", "true_mu")):
+        prior_rmse = np.sqrt(np.mean((near[f"prior_{q}"] - near[t]) ** 2))
+        lodo_rmse = np.sqrt(np.mean((near[f"lodo_{q}"] - near[t]) ** 2))
+        assert lodo_rmse <= 0.5 * prior_rmse, f"seed {seed}: {q} RMSE {prior_rmse:.4g} -> {lodo_rmse:.4g}"
+
+    driven = np.zeros(inside.shape, bool)
+    for _, x, y in S.drive_paths(seed, DRIVES):
+        _, r, c = S.truth_at(truth, x, y)
+        driven[r, c] = True
+    g_prior, g_truth, g_new = _go(tmp_path / "prior"), _go(tmp_path / "truth_run"), _go(tmp_path / "wet")
+    wrong = inside & ~driven & (g_prior != g_truth)
+    assert wrong.sum() >= 50, f"seed {seed}: only {wrong.sum()} patch cells change GO/NOGO"
+    right_after = float((g_new[wrong] == g_truth[wrong]).mean())
+    assert right_after >= 0.2, f"seed {seed}: {100 * right_after:.0f} % of {wrong.sum()} cells right after"
+
     control = _significant(tmp_path / "control")
     assert control.mean() <= 0.02, f"seed {seed}: control significant on {100 * control.mean():.1f} %"
-    # held out drive by drive, the corrected map predicts the logs better than the prior
-    rep = json.loads((tmp_path / "wet/assimilation.json").read_text())["lodo"]["pooled"]
-    assert rep["gain_rut_depth_m"] > 0.3 and rep["gain_mu_soil"] > 0.3, rep
 
 
 def test_mislabelled_polygon_is_named(tmp_path):
@@ -163,7 +214,7 @@ def test_mislabelled_polygon_is_named(tmp_path):
 def test_new_folder_is_a_complete_run_that_config_reproduces(tmp_path):
     prior = _prior(tmp_path, 1)
     truth = {**prior, "moisture": prior["moisture"] + S.wet_patch(PATCH_RC, PATCH_R, WET)}
-    S.simulate_logs(truth, tmp_path / "logs.csv", 1, n_drives=5)
+    S.simulate_logs(truth, tmp_path / "logs.csv", 1, n_drives=4)
     r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "logs.csv"),
                                  "--out", str(tmp_path / "new"), "--quiet"])
     assert r.exit_code == 0, r.output

@@ -94,6 +94,18 @@ def _interp_offsets(table, offset):
     return table[j, s] * (1 - f) + table[j + 1, s] * f
 
 
+def _expected(table, mean, sd):
+    """The posterior predictive mean of a (offsets, segments) ``table``: its average over each
+    segment's offset distribution N(``mean``, ``sd``^2) on the grid (the RMSE-optimal prediction
+    where the response to moisture is steep or not monotonic; ``sd`` 0: the value at ``mean``)."""
+    sd = np.maximum(np.asarray(sd, float), 1e-9)
+    w = np.exp(-0.5 * ((OFFSETS[:, None] - mean[None, :]) / sd[None, :]) ** 2)
+    narrow = w.sum(axis=0) < 1.0 + 1e-12          # sd below the grid step: interpolate
+    w /= np.maximum(w.sum(axis=0), 1e-300)
+    out = (w * np.where(np.isfinite(table), table, 0.0)).sum(axis=0)
+    return np.where(narrow, _interp_offsets(table, mean), out)
+
+
 def krige_classes(vg: Variogram, segs: pd.DataFrame, still=frozenset()) -> dict:
     """A :class:`~.spatial.ClassKriging` per class code from the segments that enter the kriging
     (the classes ``still`` keep mean 0: their data show no correction)."""
@@ -186,8 +198,8 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
     kriging = krige_classes(vg, segs, still)
     km, ksd = predict_offsets(kriging, vg, segs)
     segs["corr_offset_mean"], segs["corr_offset_sd"] = km, ksd
-    segs["corrected_mu_soil"] = _interp_offsets(mu_t, km)
-    segs["corrected_rut_depth_m"] = _interp_offsets(z_t, km)
+    segs["corrected_mu_soil"] = _expected(mu_t, km, ksd)
+    segs["corrected_rut_depth_m"] = _expected(z_t, km, ksd)
     lodo = leave_one_drive_out(vg, segs, mu_t, z_t, still)
     counts["classes"] = {codes.USCS_CLASSES[c - 1]: t for c, t in departs.items()}
     return Analysis(segs, cells, vg, kriging, polygons_out, lodo, counts, segs.attrs.get("sample_sd", {}),
@@ -252,7 +264,8 @@ def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list
 
 
 def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=frozenset()) -> dict:
-    """Each drive's segments predicted from the other drives (the same variogram): the prior's and
+    """Each drive's segments predicted from the other drives (the same variogram; the posterior
+    predictive mean over the kriged offset's distribution, :func:`_expected`): the prior's and
     the corrected RMSE of mu_soil and rut depth against the observed segment means, per drive and
     pooled; the per-segment predictions go into ``segs`` (``lodo_*``)."""
     lodo_mu = np.full(len(segs), np.nan)
@@ -265,11 +278,11 @@ def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=froz
         others = segs.copy()
         others["in_kriging"] = others["in_kriging"] & ~held
         kr = krige_classes(vg, others, still)
-        m, _ = predict_offsets(kr, vg, segs[held])
+        m, sd = predict_offsets(kr, vg, segs[held])
         lodo_off[held] = m
         idx = np.flatnonzero(held)
-        lodo_mu[held] = _interp_offsets(mu_t[:, idx], m)
-        lodo_z[held] = _interp_offsets(z_t[:, idx], m)
+        lodo_mu[held] = _expected(mu_t[:, idx], m, sd)
+        lodo_z[held] = _expected(z_t[:, idx], m, sd)
     segs["lodo_offset"], segs["lodo_mu_soil"], segs["lodo_rut_depth_m"] = lodo_off, lodo_mu, lodo_z
 
     def rmse(a, b):

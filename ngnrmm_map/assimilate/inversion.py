@@ -27,6 +27,7 @@ n and k beside it (:mod:`ngnrmm_map.identify.vehicle_sensor`).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -137,7 +138,8 @@ def identify_segments(segs, gear: RunningGear, draws: int = 256, seed: int = 0) 
         n = exponent_from_rut(r, m, L, gear.n_axles)
         return n, modulus_from_rut(gear.weight_N, r, n, L, gear.n_axles, gear.width_m)
 
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)      # segments with no positive draw: NaN
         n, k = nk(mu, z)
         rng = np.random.default_rng(seed)
         m_d = mu[None, :] + segs["mu_soil_se"].to_numpy()[None, :] * rng.standard_normal((draws, len(mu)))

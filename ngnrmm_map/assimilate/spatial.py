@@ -31,6 +31,8 @@ import numpy as np
 MAX_POINTS = 300
 #: largest side of the kriging lattice [nodes]
 MAX_NODES = 96
+#: largest shape of the stable model: near 2 (Gaussian) the kriging overshoots between data
+MAX_ALPHA = 1.5
 #: exponential model: practical range (95 % of the sill) over GSTools' len_scale
 RANGE_PER_LEN_SCALE = 3.0
 
@@ -106,13 +108,13 @@ def fit_variogram(x, y, value, err_var, cls, *, max_lag: float, min_lag: float, 
     # a fixed practical range fixes the exponential (alpha 1); else alpha in [1, 2] is fitted, and the
     # range is bounded by the largest lag (beyond it the variogram is not seen)
     l0 = (range_m or max_lag / 2.0) / RANGE_PER_LEN_SCALE
-    model = gs.Stable(dim=2, var=max(total, 1e-6), len_scale=l0, alpha=1.5 if range_m is None else 1.0)
+    model = gs.Stable(dim=2, var=max(total, 1e-6), len_scale=l0, alpha=1.25 if range_m is None else 1.0)
     para = {"nugget": True}
     if range_m is not None:
         para.update(len_scale=False, alpha=False)
     lo = max(min_lag, 1e-3) / RANGE_PER_LEN_SCALE
     try:
-        model.set_arg_bounds(len_scale=[lo, max_lag / RANGE_PER_LEN_SCALE ** 0.5], alpha=[1.0, 2.0],
+        model.set_arg_bounds(len_scale=[lo, max_lag / RANGE_PER_LEN_SCALE ** 0.5], alpha=[1.0, MAX_ALPHA],
                              var=[0.0, max(4.0 * total, 1e-6)], nugget=[0.0, max(4.0 * total, 1e-6)])
         model.fit_variogram(centres[have], gamma[have], weights=n_sum[have], max_eval=10000, **para)
     except (RuntimeError, ValueError):
