@@ -91,8 +91,12 @@ def numeric_column(df: pd.DataFrame, col: str, source, rng: Range | None = None,
     value outside the physical range.
     """
     s = df[col]
-    blank = _blank(s)
-    v = pd.to_numeric(s.where(~blank), errors="coerce").to_numpy(dtype=float)
+    if s.dtype.kind in "fiub":              # read as numbers: a blank cell is NaN already
+        v = s.to_numpy(dtype=float)
+        blank = np.isnan(v)
+    else:
+        blank = _blank(s)
+        v = pd.to_numeric(s.where(~blank), errors="coerce").to_numpy(dtype=float)
     or_empty = f", or leave the cell empty {empty_hint}" if empty_hint else ""
     checks = [(~blank & np.isnan(v), "not a number", "give a number" + or_empty),
               (np.isinf(v), "not finite", "give a finite number" + or_empty)]

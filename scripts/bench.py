@@ -341,41 +341,66 @@ def stochastic_run(workdir: Path, chunks: int, threads: int, side: int = 2048, s
 
 
 def assimilation_run(work: Path, prior: Path, n_samples: int = 100_000, drives: int = 20, seed: int = 0) -> dict:
-    """``assimilate`` of ``n_samples`` log samples (``drives`` straight drives across the theatre,
-    10 m apart, rut depth and motion resistance drawn near the map's) onto the finished default
-    run ``prior``: wall time, its peak RSS above the process's before, per cell."""
+    """``assimilate`` of ``n_samples`` log samples onto the finished default run ``prior``: wall
+    time, its peak RSS above the process's before, per cell. The logs: ``drives`` straight drives
+    across the theatre, a sample every 10 m, whose rut depth and motion resistance are ``predict``
+    at the theatre's state plus a wet patch (+5 %-points within an eighth of the side of the
+    centre), with the noise of the tests (rut depth 5 % + 5 mm, mu_soil 0.01)."""
     import pandas as pd
     import rasterio
 
     from ngnrmm_map.assimilate import assimilate
+    from ngnrmm_map.codes import DEFAULT_USCS_CODES
+    from ngnrmm_map.soil.database import SoilDatabase
+    from ngnrmm_map.table import predict_frame
 
     rng = np.random.default_rng(seed)
     with rasterio.open(work / "dem.tif") as ds:
-        b = ds.bounds
+        b, t = ds.bounds, ds.transform
     per = n_samples // drives
-    rows = []
+    xs, ys, ids = [], [], []
     for d in range(drives):
         x0, y0 = rng.uniform(b.left, b.right), rng.uniform(b.bottom, b.top)
         ang = rng.uniform(0, 2 * np.pi)
         s = np.arange(per) * 10.0
-        x = np.clip(x0 + s * np.cos(ang), b.left + 1, b.right - 1)
-        y = np.clip(y0 + s * np.sin(ang), b.bottom + 1, b.top - 1)
-        rows.append(pd.DataFrame({"drive_id": f"d{d}", "time_s": s / 5.0, "x": x, "y": y, "ground_speed_mps": 5.0,
-                                  "mr_coef": rng.normal(0.04, 0.01, per), "rut_depth_m": rng.normal(0.03, 0.008, per)}))
+        xs.append(np.clip(x0 + s * np.cos(ang), b.left + 1, b.right - 1))
+        ys.append(np.clip(y0 + s * np.sin(ang), b.bottom + 1, b.top - 1))
+        ids += [f"d{d}"] * per
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    c = np.floor((x - t.c) / t.a).astype(int)
+    r = np.floor((y - t.f) / t.e).astype(int)
+    state = {}
+    for name, f in (("uscs", "uscs.tif"), ("moisture_pct", "moisture_pct.tif"), ("dry_density_g_cm3",
+                     "dry_density_g_cm3.tif"), ("temperature_C", "temperature_c.tif"), ("layer_depth_m", "layer_depth_m.tif")):
+        with rasterio.open(work / f) as ds:
+            state[name] = ds.read(1)[r, c]
+    side = b.right - b.left
+    wet = np.hypot(x - (b.left + b.right) / 2, y - (b.bottom + b.top) / 2) < side / 8
+    df = pd.DataFrame({**state, "vehicle": "light_utility_4x4", "slope_pct": 0.0})
+    df["uscs"] = [DEFAULT_USCS_CODES.get(int(k), "water") for k in df["uscs"]]
+    df["moisture_pct"] = df["moisture_pct"] + 5.0 * wet
+    soil = ~df["uscs"].isin(["water", "rock_paved", "urban"]).to_numpy()
+    p = predict_frame(df[soil].reset_index(drop=True), db=SoilDatabase.from_csv(REPO / "configs/st_database.csv"))
+    z, mu = p["sinkage_m"].to_numpy(), p["motion_resistance_coef"].to_numpy()
+    n = len(z)
     logs = work / "bench_logs.csv"
-    pd.concat(rows).to_csv(logs, index=False)
+    pd.DataFrame({"drive_id": np.array(ids)[soil], "time_s": np.concatenate([np.arange(per) * 2.0] * drives)[soil],
+                  "x": x[soil], "y": y[soil], "ground_speed_mps": 5.0, "mr_coef": mu + rng.normal(0, 0.01, n),
+                  "rut_depth_m": z + rng.normal(0, 1, n) * (0.05 * z + 0.005)}).to_csv(logs, index=False)
+    del state, df, p
     import psutil
     base = psutil.Process().memory_info().rss
     with RssSampler() as m:
-        t = time.perf_counter()
+        t0 = time.perf_counter()
         man = assimilate(prior, [logs], work / "assimilated", overwrite=True, progress=False)
-        wall = time.perf_counter() - t
-    cells = man["grid"]["width"] * man["grid"]["height"] if "grid" in man else None
-    return {"assimilate_s": round(wall, 2), "assimilate_log_samples": int(per * drives),
+        wall = time.perf_counter() - t0
+    cells = man["grid"]["width"] * man["grid"]["height"]
+    return {"assimilate_s": round(wall, 2), "assimilate_log_samples": int(n),
             "assimilate_samples_used": man["assimilation"]["counts"]["samples_used"],
             "assimilate_peak_rss_mb": round(m.peak / 2**20, 1),
-            "assimilate_rss_above_start_bytes_per_cell": (round((m.peak - base) / cells, 2) if cells else None),
-            "assimilate_timings_s": man["assimilation"].get("timings_s")}
+            "assimilate_rss_above_start_bytes_per_cell": round((m.peak - base) / cells, 2),
+            "assimilate_timings_s": man["assimilation"].get("timings_s"),
+            "assimilate_new_run_s": man["timings_s"]["total_s"]}
 
 
 def _window(folder: Path, side: int):

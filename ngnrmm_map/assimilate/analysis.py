@@ -27,6 +27,8 @@ CLASS_TEST_P = 0.999
 #: level of the test that a class's offsets depart from 0 at all (chi-square of mean/sd over its
 #: segments), Bonferroni-divided over the classes with segments
 STRUCTURE_TEST_P = 0.01
+#: most segments of a polygon the other classes are tried on
+CLASS_TEST_MAX_SEGMENTS = 40
 #: fewest segments a polygon needs for the class test
 CLASS_TEST_MIN_SEGMENTS = 3
 SOIL_CODES = tuple(range(1, len(codes.USCS_CLASSES) + 1))
@@ -74,12 +76,15 @@ def locate(samples: Samples, grid):
 
 
 def state_at(layers: dict, polygons, row, col) -> MapState:
-    """The layers' values at the cells (dask arrays: only the chunks holding a sample are read)."""
+    """The layers' values at the cells (dask arrays: only the chunks holding a sample are read;
+    a layer given as an array is indexed)."""
     import dask
 
     names = ("uscs", "moisture", "density", "temperature", "layer_depth", "dem")
-    got = dask.compute(*(layers[n].vindex[row, col] for n in names), polygons.vindex[row, col]
-                       if hasattr(polygons, "vindex") else np.asarray(polygons)[row, col])
+
+    def at(a):
+        return a.vindex[row, col] if hasattr(a, "vindex") else np.asarray(a)[row, col]
+    got = dask.compute(*(at(layers[n]) for n in names), at(polygons))
     cls, w, rho, t, d, z, poly = (np.asarray(v) for v in got)
     return MapState(row, col, cls.astype(np.uint8), poly.astype(np.int64), w.astype(float), rho.astype(float),
                     t.astype(float), d.astype(float), z.astype(float))
@@ -232,10 +237,14 @@ def _sub(st: MapState, keep) -> MapState:
 def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list:
     """Per soil polygon with segments: its class's misfit at the best offset of each segment, and,
     where that rejects the class, the database class that fits best (``verdict``: consistent |
-    wrong class | unexplained)."""
+    wrong class | unexplained).
+
+    A rejected polygon is tested on at most :data:`CLASS_TEST_MAX_SEGMENTS` of its segments
+    (evenly spread along their order) against the other classes, all rejected polygons in one
+    model call per class; the limit is the chi-square quantile for the segments tested."""
     from scipy.stats import chi2 as chi2_dist
 
-    out = []
+    out, rejected = [], []
     for (poly, c), g in segs.groupby(["polygon", "uscs"]):
         n = len(g)
         fit = float(np.nansum(g["chi2_min"]))
@@ -248,18 +257,32 @@ def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list
             row["chi2_limit"] = round(limit, 2)
             row["verdict"] = "consistent"
             if fit > limit:
-                sel = segs.index.isin(g.index)
-                mask = np.isin(cells.seg, np.flatnonzero(sel))
-                sub = cells.subset(mask)
-                renum = np.full(len(segs), -1)
-                renum[np.flatnonzero(sel)] = np.arange(n)
-                sub = SampleCells(sub.cls, sub.moisture, sub.density, sub.temperature, sub.layer_depth,
-                                  renum[sub.seg])
-                alt = class_misfit(forward, sub, g.reset_index(drop=True), [k for k in SOIL_CODES if k != c])
-                best = min(alt, key=lambda k: alt[k])
-                row["best_class"], row["chi2_best"] = codes.USCS_CLASSES[best - 1], round(alt[best], 2)
-                row["verdict"] = "wrong class" if alt[best] <= limit else "unexplained"
+                take = g.index.to_numpy()[np.unique(np.linspace(0, n - 1, min(n, CLASS_TEST_MAX_SEGMENTS)).astype(int))]
+                rejected.append((row, int(c), take))
         out.append(row)
+    if not rejected:
+        return out
+    # every rejected polygon's tested segments, renumbered 0 .. k-1, in one set of cells
+    tested = np.concatenate([t for _, _, t in rejected])
+    renum = np.full(len(segs), -1)
+    renum[tested] = np.arange(len(tested))
+    mask = renum[cells.seg] >= 0
+    sub = cells.subset(mask)
+    sub = SampleCells(sub.cls, sub.moisture, sub.density, sub.temperature, sub.layer_depth, renum[sub.seg])
+    table = segs.loc[tested].reset_index(drop=True)
+    alt = class_misfit(forward, sub, table, SOIL_CODES, per_segment=True)
+    start = 0
+    for row, c, take in rejected:
+        k = len(take)
+        sl = slice(start, start + k)
+        start += k
+        limit = float(chi2_dist.ppf(CLASS_TEST_P, k))
+        own = float(alt[c][sl].sum())
+        others = {b: float(v[sl].sum()) for b, v in alt.items() if b != c}
+        best = min(others, key=lambda b: others[b])
+        row.update(tested_segments=k, chi2_labelled_tested=round(own, 2), chi2_limit_tested=round(limit, 2),
+                   best_class=codes.USCS_CLASSES[best - 1], chi2_best=round(others[best], 2))
+        row["verdict"] = "wrong class" if others[best] <= limit else "unexplained"
     return out
 
 

@@ -14,8 +14,8 @@ def draw_assimilation(folder: Path, a, png: Path, run_id: str | None = None):
 
     from ..quicklook import read_small
 
-    mean, b, _ = read_small(folder / "correction_moisture_pct_mean.tif")
-    sd, _, _ = read_small(folder / "correction_moisture_pct_sd.tif")
+    mean, b, _ = read_small(folder / "correction_moisture_pct_mean.tif", max_side=500)
+    sd, _, _ = read_small(folder / "correction_moisture_pct_sd.tif", max_side=500)
     ext = (b.left, b.right, b.bottom, b.top)
     fig = Figure(figsize=(15, 5.6))
     FigureCanvasAgg(fig)

@@ -44,10 +44,11 @@ MEAN = OutputSpec("correction_moisture_pct_mean.tif", "correction_mean", "float3
 SD = OutputSpec("correction_moisture_pct_sd.tif", "correction_sd", "float32", FLOAT_NODATA,
                 "moisture correction: posterior standard deviation of the offset", "%", "AVERAGE")
 CORRECTED = OutputSpec("moisture_pct_corrected.tif", "moisture_corrected", "float32", FLOAT_NODATA,
-                       "gravimetric moisture, corrected by the vehicles' logs (input of this run)", "%", "AVERAGE")
+                       "gravimetric moisture, corrected by the vehicles' logs (input of this run)", "%", "AVERAGE",
+                       overviews=False)
 POSTERIOR_SD = OutputSpec("moisture_sd_pct_posterior.tif", "moisture_sd_posterior", "float32", FLOAT_NODATA,
                           "moisture standard deviation left by the logs (input of this run's samples)", "%",
-                          "AVERAGE")
+                          "AVERAGE", overviews=False)
 ASSIMILATION_FILES = ("config.yaml", "drives.gpkg", "assimilation.json", "assimilation.png",
                       "correction_moisture_pct_mean.qml", "correction_moisture_pct_sd.qml")
 
@@ -374,16 +375,20 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
     chunks = int(run.config.chunks)
     grid = target_grid(run)
     layers, paths = build_inputs(run, grid, chunks)
-    polygons = polygon_ids(run, grid, chunks, layers["uscs"])
     options, _ = for_map(run.model)
     db = SoilDatabase.from_csv(run.database_path)
     fwd = Forward(db, Gear.from_vehicle(veh, run.model.track_model), options, compile_terms(options.extensions))
     from ..identify.vehicle_sensor import RunningGear
 
     samples_ = to_grid_crs(read_logs(logs, float(veh.weight_N)), crs, grid.crs)
+    from .analysis import locate
+
+    rows, cols, inside = locate(samples_, grid)
+    polygons, cls_all = polygon_ids(run, grid, chunks, layers["uscs"], (rows[inside], cols[inside]))
+    at_layers = dict(layers) if cls_all is None else {**layers, "uscs": cls_all}
     if progress:
         print(f"assimilate: {len(samples_)} log samples of {len(set(samples_.drive))} drives", flush=True)
-    a = analyse(samples_, grid, layers, polygons, fwd, RunningGear.from_vehicle(veh), segment_m=float(segment_m),
+    a = analyse(samples_, grid, at_layers, polygons, fwd, RunningGear.from_vehicle(veh), segment_m=float(segment_m),
                 range_m=range_m, frozen_below_c=float(run.model.frozen_below_c), source_names=logs)
     t_analysis = time.perf_counter() - t0
     stochastic = samples is not None or run.config.uncertainty is not None
@@ -424,26 +429,29 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
     return m
 
 
-def polygon_ids(run, grid, chunks, uscs_layer):
-    """Soil polygon ids per cell: the vector soil map's features, else the connected areas of one
-    class in the class raster (8-connected; the whole class raster is read, 5 bytes a cell)."""
+def polygon_ids(run, grid, chunks, uscs_layer, at=None):
+    """Soil polygon ids per cell, and the class raster when it was read (else None): the vector
+    soil map's features, else the connected areas of one class in the class raster (8-connected;
+    the whole class raster is read, 9 bytes a cell), of the classes under the cells ``at``
+    (rows, cols; None: every class)."""
     from ..soil_polygons import polygon_layer
 
     p = polygon_layer(run, grid, chunks)
     if p is not None:
-        return p
+        return p, None
     from scipy import ndimage
 
     cls = np.asarray(uscs_layer.compute())
-    ids = np.zeros(cls.shape, np.int64)
+    ids = np.zeros(cls.shape, np.int32)
+    lab = np.empty(cls.shape, np.int32)
     base = 0
-    for c in np.unique(cls):
+    for c in np.unique(cls if at is None else cls[at]):
         if c not in SOIL_CODES:
             continue
-        lab, n = ndimage.label(cls == c, structure=np.ones((3, 3)))
-        ids[lab > 0] = lab[lab > 0] + base
+        n = ndimage.label(cls == c, structure=np.ones((3, 3)), output=lab)
+        np.add(lab, base, out=ids, where=lab > 0)
         base += n
-    return ids
+    return ids, cls
 
 
 def build_report(a: Analysis, run_dir, prior_manifest, logs, veh, segment_m, t_analysis, t_rasters) -> dict:

@@ -27,6 +27,7 @@ n and k beside it (:mod:`ngnrmm_map.identify.vehicle_sensor`).
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -38,6 +39,8 @@ from ..models.simple_terramechanics import MapChunk, map_cells
 
 #: the moisture offsets a segment is evaluated at [%-points]
 OFFSETS = np.round(np.arange(-20.0, 20.0 + 1e-9, 0.5), 6)
+#: threads of a prediction over offsets
+THREADS = max(1, min(4, os.cpu_count() or 1))
 #: the coarser offsets of the class test [%-points]
 CLASS_OFFSETS = np.round(np.arange(-20.0, 20.0 + 1e-9, 2.0), 6)
 
@@ -72,8 +75,19 @@ class Forward:
     def predict(self, cells: SampleCells, offsets, cls=None):
         """Segment-mean sinkage [m] and motion-resistance coefficient [-] at each offset: arrays
         (offsets, segments), and the fraction of the segment's samples the model has GO.
-        ``cls`` replaces the cells' class (the class test)."""
+        ``cls`` replaces the cells' class (the class test). The offsets are split over
+        :data:`THREADS` threads (the kernels release the GIL)."""
         offsets = np.asarray(offsets, float)
+        parts = [p for p in np.array_split(np.arange(len(offsets)), min(THREADS, len(offsets))) if len(p)]
+        if len(parts) > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(len(parts)) as ex:
+                res = list(ex.map(lambda p: self._predict(cells, offsets[p], cls), parts))
+            return tuple(np.concatenate([r[q] for r in res]) for q in range(3))
+        return self._predict(cells, offsets, cls)
+
+    def _predict(self, cells: SampleCells, offsets, cls=None):
         n, k = len(cells.seg), len(offsets)
         shape = (k, n)
         c = np.broadcast_to(cells.cls if cls is None else np.uint8(cls), shape).astype(np.uint8)
@@ -125,7 +139,7 @@ def offset_posterior(chi2, offsets=OFFSETS):
     return mean, sd, offsets[best], cmin
 
 
-def identify_segments(segs, gear: RunningGear, draws: int = 256, seed: int = 0) -> dict:
+def identify_segments(segs, gear: RunningGear, draws: int = 100, seed: int = 0) -> dict:
     """Bernstein n [-] and k [kN/m^(n+2)] per segment from its path averages (n = z/(N L mu) - 1,
     k = W/(2 N b L z^n), L at the mean rut depth), with standard deviations by sampling the means'
     standard errors (normal, seeded). NaN where mu or z is not > 0."""
@@ -152,13 +166,13 @@ def identify_segments(segs, gear: RunningGear, draws: int = 256, seed: int = 0) 
             "k_sd_kN_m_n2": np.where(ok, k_sd, nan)}
 
 
-def class_misfit(forward: Forward, cells: SampleCells, segs, classes) -> dict:
-    """Per class code: the summed smallest chi2 of the segments (each its own offset of
-    :data:`CLASS_OFFSETS`) had their cells that class."""
+def class_misfit(forward: Forward, cells: SampleCells, segs, classes, per_segment: bool = False) -> dict:
+    """Per class code: the segments' smallest chi2 (each its own offset of :data:`CLASS_OFFSETS`)
+    had their cells that class, summed (or per segment with ``per_segment``)."""
     out = {}
     for c in classes:
         z, mu, _ = forward.predict(cells, CLASS_OFFSETS, cls=c)
         chi2 = misfit(z, mu, segs)
-        chi2 = np.where(np.isfinite(chi2), chi2, np.inf)
-        out[int(c)] = float(np.min(chi2, axis=0).sum())
+        best = np.min(np.where(np.isfinite(chi2), chi2, np.inf), axis=0)
+        out[int(c)] = best if per_segment else float(best.sum())
     return out

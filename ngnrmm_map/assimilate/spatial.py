@@ -29,6 +29,8 @@ import numpy as np
 
 #: largest number of kriging points of one class (bins above it)
 MAX_POINTS = 300
+#: most points of one class the empirical variogram pairs (a seeded sample beyond)
+MAX_VARIOGRAM_POINTS = 1000
 #: largest side of the kriging lattice [nodes]
 MAX_NODES = 96
 #: largest shape of the stable model: near 2 (Gaussian) the kriging overshoots between data
@@ -62,9 +64,14 @@ class Variogram:
         return practical_range(self.len_scale, self.alpha)
 
     def model(self):
+        """The GSTools model (made once: a model's construction costs milliseconds)."""
         import gstools as gs
 
-        return gs.Stable(dim=2, var=max(self.sill, 1e-12), len_scale=self.len_scale, alpha=self.alpha)
+        m = self.__dict__.get("_model")
+        if m is None:
+            m = gs.Stable(dim=2, var=max(self.sill, 1e-12), len_scale=self.len_scale, alpha=self.alpha)
+            object.__setattr__(self, "_model", m)
+        return m
 
     def describe(self) -> dict:
         return {"model": "stable (GSTools Stable): sill exp(-(r / len_scale)^alpha)", "partial_sill_pct2": self.sill,
@@ -91,7 +98,7 @@ def fit_variogram(x, y, value, err_var, cls, *, max_lag: float, min_lag: float, 
         sel = cls == c
         if sel.sum() < 3:
             continue
-        kw = {"sampling_size": 2000, "sampling_seed": 0} if sel.sum() > 2000 else {}
+        kw = {"sampling_size": MAX_VARIOGRAM_POINTS, "sampling_seed": 0} if sel.sum() > MAX_VARIOGRAM_POINTS else {}
         _, g, n = gs.vario_estimate((x[sel], y[sel]), value[sel], edges, return_counts=True, **kw)
         g = np.where(n > 0, g, 0.0)
         g_sum += g * n
