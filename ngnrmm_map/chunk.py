@@ -132,10 +132,13 @@ def ci_chunk(layers, opt: dict, ctx: ChunkContext, block_info=None):
 
 
 class Stochastic:
-    """What a chunk needs to draw its samples: the settings and the grid's width and cell size."""
+    """What a chunk needs to draw its samples: the settings, the grid's width and cell size, and
+    optionally each sample's moisture deviation (``draws``, a
+    :class:`~ngnrmm_map.moisture_draws.MoistureDraws`, with the grid's ``transform``)."""
 
-    def __init__(self, unc, width: int, res_m: float):
+    def __init__(self, unc, width: int, res_m: float, draws=None, transform=None):
         self.unc, self.width, self.res_m = unc, int(width), float(res_m)
+        self.draws, self.transform = draws, transform
 
     def sampling(self, cls, opt, block_info) -> Sampling:
         """map_cells' draws for one chunk (keys from the chunk's place in the grid)."""
@@ -146,9 +149,13 @@ class Stochastic:
         rows, cols = np.indices(np.shape(cls))
         keys = correlation_keys(self.unc, cls, rows + r0, cols + c0, self.width, self.res_m, opt.get("polygons"))
         u = self.unc
+        dev = None
+        if self.draws is not None:
+            t = self.transform
+            dev = self.draws.deviations(cls, t.c + (cols + c0 + 0.5) * t.a, t.f + (rows + r0 + 0.5) * t.e, u.samples)
         return Sampling(u, keys, opt.get("moisture_sd", u.moisture_sd_pct if not isinstance(
             u.moisture_sd_pct, str) else 0.0), opt.get("density_sd", u.density_sd_g_cm3 if not isinstance(
-                u.density_sd_g_cm3, str) else 0.0))
+                u.density_sd_g_cm3, str) else 0.0), dev)
 
 
 def _checked_sd(a, path, layer, block_info):

@@ -104,7 +104,19 @@ def build_map(run: ResolvedRun, chunks=None, io_only=False, unc=None, fields=BLO
     if unc is not None and model.stochastic:
         from .soil_polygons import polygon_layer
 
-        stochastic = Stochastic(unc, grid.width, float(min(abs(grid.transform.a), abs(grid.transform.e))))
+        draws = None
+        if unc.moisture_draws:
+            from .errors import ConfigError
+            from .moisture_draws import MoistureDraws
+
+            p = run.resolve(unc.moisture_draws)
+            draws = MoistureDraws.read(p)
+            if draws.samples < unc.samples:
+                raise ConfigError(f"uncertainty.moisture_draws '{p}' holds {draws.samples} samples; the run asks "
+                                  f"for {unc.samples} (use --samples {draws.samples} or fewer)")
+            paths["moisture_draws"] = str(p)
+        stochastic = Stochastic(unc, grid.width, float(min(abs(grid.transform.a), abs(grid.transform.e))), draws,
+                                grid.transform)
         for name, v in (("moisture_sd", unc.moisture_sd_pct), ("density_sd", unc.density_sd_g_cm3)):
             if isinstance(v, str):
                 p = run.resolve(v)

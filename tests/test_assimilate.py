@@ -245,3 +245,48 @@ def test_logs_outside_the_grid_only_exit_2(tmp_path):
     r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(p), "--out", str(tmp_path / "new")])
     assert r.exit_code == 2
     assert "no usable sample" in r.output and "outside the grid" in r.output
+
+
+def test_stochastic_new_run_draws_a_conditional_simulation_and_sharpens_along_the_drives(tmp_path):
+    import xarray as xr
+
+    from ngnrmm_map.assimilate import assimilate
+    from ngnrmm_map.config import load_run
+    from ngnrmm_map.pipeline import run_pipeline
+
+    prior = S.prior_layers(0)
+    cfg = S.write_theatre(tmp_path / "theatre", prior)
+    run_pipeline(load_run(cfg), out_dir=tmp_path / "prior", progress=False, samples=20)
+    truth = {**prior, "moisture": prior["moisture"] + S.wet_patch(PATCH_RC, PATCH_R, WET)}
+    S.simulate_logs(truth, tmp_path / "logs.csv", 0, n_drives=DRIVES)
+    m = assimilate(tmp_path / "prior", [tmp_path / "logs.csv"], tmp_path / "new", samples=20, progress=False)
+    new = tmp_path / "new"
+    assert {"moisture_draws_pct.nc", "moisture_sd_pct_posterior.tif", "p_go.tif"} <= set(m["outputs"])
+    with rasterio.open(new / "moisture_sd_pct_posterior.tif") as ds:
+        post = ds.read(1, masked=True)
+        t = ds.transform
+    with rasterio.open(tmp_path / "prior/p_go.tif") as a, rasterio.open(new / "p_go.tif") as b:
+        p0, p1 = a.read(1, masked=True), b.read(1, masked=True)
+    # along the drives (the state's sd at most half the prior's 4 %) P(GO) is sharper than before
+    near = (post < 2.0).filled(False)
+    assert near.sum() > 1000
+    assert np.mean(np.minimum(p1[near], 1 - p1[near])) < 0.9 * np.mean(np.minimum(p0[near], 1 - p0[near]))
+    # the draws' spread over the samples follows the posterior sd at the lattice's nodes
+    with xr.open_dataset(new / "moisture_draws_pct.nc", engine="scipy") as d:
+        v = d["moisture_deviation_pct"]
+        codes = list(v["uscs"].values)
+        xs, ys = v["x"].values, v["y"].values
+        spread = v.std("sample").values
+    cls = prior["uscs"]
+    ratios = []
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            c, r = int((x - t.c) // t.a), int((y - t.f) // t.e)
+            if 0 <= r < cls.shape[0] and 0 <= c < cls.shape[1] and cls[r, c] in codes and not post.mask[r, c]:
+                ratios.append(spread[codes.index(cls[r, c]), i, j] / post[r, c])
+    assert len(ratios) > 50 and 0.7 < np.median(ratios) < 1.3, np.median(ratios)
+    # the config reproduces the run, draws included
+    r = CliRunner().invoke(cli, ["run", str(new / "config.yaml"), "--out", str(tmp_path / "again"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    with rasterio.open(tmp_path / "again/p_go.tif") as a:
+        np.testing.assert_array_equal(a.read(1), p1.filled(-9999.0))

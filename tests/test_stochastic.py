@@ -407,3 +407,25 @@ def test_per_cell_gear_is_read_for_each_cell_beyond_the_first_block():
                            replace(GEAR, wheel_load=load[i]), ModelOptions(), NO_TERMS,
                            Sampling(unc, keys[i:i + 1], sd[i:i + 1], rsd[i:i + 1]))
         np.testing.assert_array_equal(both[:, i], one[:, 0])
+
+
+def test_given_moisture_deviations_replace_the_moisture_draws():
+    # each sample's moisture deviation (assimilate's conditional simulation): with no other
+    # spread, a cell whose deviations are all +5 is the deterministic cell at w + 5 in every
+    # sample, and a NaN deviation falls back to the sd draws (0 here: the cell as it is)
+    n, samples = 64, 8
+    cells = _cells(n, seed=11)
+    unc = Uncertainty(samples=samples, seed=2, database=False, correlation="cell")
+    keys = correlation_keys(unc, cells[0], np.zeros(n, int), np.arange(n), n, 30.0)
+    dev = np.full((samples, n), 5.0, np.float32)
+    dev[:, n // 2:] = np.nan
+    stack, _ = map_cells(DB, MapChunk(*cells), GEAR, ModelOptions(),
+                         sampling=Sampling(unc, keys, 0.0, 0.0, dev))
+    wet = list(cells)
+    wet[1] = np.where(np.arange(n) < n // 2, cells[1] + 5.0, cells[1]).astype(np.float32)
+    det, _ = map_cells(DB, MapChunk(*wet), GEAR, ModelOptions(), fields=("go", "speed_kph"))
+    p_go = stack[MAP_FIELDS.index("p_go")]
+    p50 = stack[MAP_FIELDS.index("speed_p50_kph")]
+    ok = np.isfinite(det[0])
+    np.testing.assert_array_equal(p_go[ok], det[0][ok])
+    np.testing.assert_allclose(p50[ok], det[1][ok], rtol=1e-5, atol=1e-4)

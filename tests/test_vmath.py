@@ -134,7 +134,8 @@ def _simd_arguments():
     inp = (np.ones(B, np.int64), np.ones(B), np.ones(B), np.ones(B), np.ones(B), np.ones(B), np.empty(0, np.float32))
     from ngnrmm_map.models.simple_terramechanics import MapInputs
 
-    draws = stochastic.Draws(np.arange(B, dtype=np.uint64), np.ones(1), np.ones(1), 0, 4, True, 0.1, 2.5)
+    draws = stochastic.Draws(np.arange(B, dtype=np.uint64), np.ones(1), np.ones(1), 0, 4, True, 0.1, 2.5,
+                             stochastic.NO_DEVIATIONS)
     return {
         (st_kernel, "_place_layers"): (B, ftab, scr),
         (st_kernel, "_halley_pass"): (B, True, -20.0, scr),

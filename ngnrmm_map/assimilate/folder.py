@@ -8,7 +8,8 @@ files, all listed in its manifest and tagged with its ``run_id``:
   offset [%-points] and its posterior standard deviation (nodata off soil classes),
 - ``moisture_pct_corrected.tif``: the run's moisture on its grid plus the offset (the input of
   the new maps), and with ``--samples`` ``moisture_sd_pct_posterior.tif``, the state's standard
-  deviation left by the data,
+  deviation left by the data, and ``moisture_draws_pct.nc``, each sample's moisture deviation of
+  the kriged classes (a conditional simulation: :mod:`ngnrmm_map.moisture_draws`),
 - ``config.yaml``: with it, ``ngnrmm-map run config.yaml --out DIR`` reproduces the new maps,
 - ``drives.gpkg`` (layer ``segments``), ``assimilation.json``, ``assimilation.png`` and the QGIS
   styles of the correction rasters.
@@ -49,6 +50,8 @@ CORRECTED = OutputSpec("moisture_pct_corrected.tif", "moisture_corrected", "floa
 POSTERIOR_SD = OutputSpec("moisture_sd_pct_posterior.tif", "moisture_sd_posterior", "float32", FLOAT_NODATA,
                           "moisture standard deviation left by the logs (input of this run's samples)", "%",
                           "AVERAGE", overviews=False)
+#: each sample's moisture deviation of the kriged classes (a conditional simulation)
+DRAWS_FILE = "moisture_draws_pct.nc"
 ASSIMILATION_FILES = ("config.yaml", "drives.gpkg", "assimilation.json", "assimilation.png",
                       "correction_moisture_pct_mean.qml", "correction_moisture_pct_sd.qml")
 
@@ -175,7 +178,7 @@ def write_rasters(field: CorrectionField, layers, grid, chunks, folder: Path, ru
 
 
 # --------------------------------------------------------------------------- config of the new run
-def new_config(run, manifest: dict, samples, seed, posterior_sd: bool) -> dict:
+def new_config(run, manifest: dict, samples, seed, posterior_sd: bool, with_draws: bool = False) -> dict:
     """The new run's configuration: the prior's, every path absolute, the moisture the corrected raster."""
     c = json.loads(json.dumps(manifest["config"]))
     inputs = c["inputs"]
@@ -203,6 +206,8 @@ def new_config(run, manifest: dict, samples, seed, posterior_sd: bool) -> dict:
             u["seed"] = int(seed)
         if posterior_sd:
             u["moisture_sd_pct"] = POSTERIOR_SD.name
+        if with_draws:
+            u["moisture_draws"] = DRAWS_FILE
         c["uncertainty"] = u
     return {k: v for k, v in c.items() if v is not None or k in ("uncertainty",)}
 
@@ -402,6 +407,20 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
         else:
             prior_sd = float(u.moisture_sd_pct)
     field = CorrectionField(a, grid, prior_sd)
+    draws = None
+    if prior_sd is not None and sd_layer is None and a.kriging and a.variogram.sill > 1e-9:
+        from ..moisture_draws import MoistureDraws
+        from .spatial import MAX_DRAW_NODES, Lattice as _Lattice, conditional_draws
+
+        u = run.config.uncertainty or UncertaintySpec()
+        n_draws = int(samples or u.samples)
+        x0, y0, x1, y1 = grid.bounds
+        lat = _Lattice.over(grid.bounds, max(a.variogram.len_scale / 3.0, max(x1 - x0, y1 - y0) / (MAX_DRAW_NODES - 1)),
+                            MAX_DRAW_NODES)
+        fields = conditional_draws(a.kriging, a.variogram, lat, n_draws, int(u.seed if seed is None else seed),
+                                   float(prior_sd) / np.sqrt(a.variogram.sill))
+        draws = MoistureDraws(tuple(fields), np.stack([fields[c] for c in fields]), lat.x0, lat.y0, lat.dx, lat.dy,
+                              grid.crs.to_wkt())
     run_id = new_run_id()
     scratch = out.parent / f".{out.name}.ngnrmm-assimilate-{run_id}"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -413,8 +432,11 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
         tags["software"] = f"ngnrmm-map {__version__}"
         t1 = time.perf_counter()
         staged = write_rasters(field, layers, grid, chunks, scratch, run_id, tags, sd_layer)
+        if draws is not None:
+            draws.write(scratch / DRAWS_FILE)
+            staged.append(DRAWS_FILE)
         t_rasters = time.perf_counter() - t1
-        cfg = new_config(run, prior_manifest, samples, seed, prior_sd is not None)
+        cfg = new_config(run, prior_manifest, samples, seed, prior_sd is not None, draws is not None)
         (scratch / "config.yaml").write_text(
             "# written by ngnrmm-map assimilate: `ngnrmm-map run config.yaml --out DIR` reproduces this run's maps\n"
             + yaml.safe_dump(cfg, sort_keys=False))

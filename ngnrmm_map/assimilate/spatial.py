@@ -187,10 +187,10 @@ class Lattice:
     ny: int
 
     @classmethod
-    def over(cls, bounds, spacing: float):
+    def over(cls, bounds, spacing: float, max_nodes: int = MAX_NODES):
         x0, y0, x1, y1 = bounds
-        nx = int(min(MAX_NODES, max(2, np.ceil((x1 - x0) / spacing) + 1)))
-        ny = int(min(MAX_NODES, max(2, np.ceil((y1 - y0) / spacing) + 1)))
+        nx = int(min(max_nodes, max(2, np.ceil((x1 - x0) / spacing) + 1)))
+        ny = int(min(max_nodes, max(2, np.ceil((y1 - y0) / spacing) + 1)))
         return cls(x0, y1, (x1 - x0) / (nx - 1), (y1 - y0) / (ny - 1), nx, ny)
 
     def nodes(self):
@@ -204,3 +204,30 @@ class Lattice:
         fi = (self.y0 - np.asarray(y, float)) / self.dy
         fj = (np.asarray(x, float) - self.x0) / self.dx
         return map_coordinates(field, [fi.ravel(), fj.ravel()], order=1, mode="nearest").reshape(np.shape(x))
+
+
+#: largest side of the conditional simulation's lattice [nodes]
+MAX_DRAW_NODES = 32
+#: Fourier modes of GSTools' randomisation method per realisation (its default is 1000; the stable
+#: model's spectrum is sampled numerically, so the modes are most of a realisation's cost)
+DRAW_MODES = 200
+
+
+def conditional_draws(kriging: dict, vg: Variogram, lattice: Lattice, samples: int, seed: int, scale: float):
+    """Per class code: ``samples`` conditional realisations of the correction's residual (the
+    GSTools conditioned random field minus its kriged mean) at the ``lattice`` nodes, times
+    ``scale`` (samples, ny, nx) float32. The residual has the kriging's variance (the sill far from
+    the data); ``scale`` = prior sd / sqrt(sill) makes it the prior state's sd far away."""
+    import gstools as gs
+
+    xn, yn = lattice.nodes()
+    out = {}
+    for c, k in sorted(kriging.items()):
+        mean = np.asarray(k.krige((xn, yn), return_var=False))
+        cond = gs.CondSRF(k.krige, mode_no=DRAW_MODES)
+        f = np.empty((samples, lattice.ny, lattice.nx), np.float32)
+        for s in range(samples):
+            real = cond((xn, yn), seed=int(seed) * 7919 + int(c) * 100003 + s + 1)
+            f[s] = (scale * (np.asarray(real) - mean)).reshape(lattice.ny, lattice.nx)
+        out[int(c)] = f
+    return out

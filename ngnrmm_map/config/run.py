@@ -141,6 +141,10 @@ class UncertaintySpec(_Strict):
                                                                 "or a raster path")
     density_sd_g_cm3: Union[float, str] = Field(0.05, description="dry-density standard deviation [g/cm3]: a "
                                                                   "number >= 0 or a raster path")
+    moisture_draws: Optional[str] = Field(
+        None, description="a NetCDF of each sample's moisture deviation [%] per soil class on a lattice "
+                          "(written by assimilate: a conditional simulation); where it has a class, it replaces "
+                          "moisture_sd_pct's draws")
     correlation: Union[Literal["cell", "polygon", "class"], TileCorrelation] = Field(
         "polygon", description="the unit that shares one draw: cell | polygon (soil polygon; a raster soil map's "
                                "class) | class | {length_m: L} (square tiles)")
@@ -161,7 +165,8 @@ class UncertaintySpec(_Strict):
                            database=self.database, moisture_sd_pct=self.moisture_sd_pct,
                            density_sd_g_cm3=self.density_sd_g_cm3,
                            correlation=corr if isinstance(corr, str) else "tile",
-                           length_m=0.0 if isinstance(corr, str) else corr.length_m)
+                           length_m=0.0 if isinstance(corr, str) else corr.length_m,
+                           moisture_draws=self.moisture_draws)
 
 
 class RunConfig(_Strict):

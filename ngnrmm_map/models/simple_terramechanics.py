@@ -27,7 +27,7 @@ from .soil import SoilCells
 from .st_kernel import F as CF, FLAG_ROWS, OUTPUTS, SOIL_ROWS, Cells, CellTerms, Results, Tables, cell_flags, \
     st_cells, st_cells_with, st_scratch
 from .stochastic import ROWS as STOCHASTIC_ROWS
-from .stochastic import Draws, Uncertainty, sample_pass
+from .stochastic import NO_DEVIATIONS, Draws, Uncertainty, sample_pass
 from .terms import COVARIATES, NO_TERMS, Terms, compile_terms, correct_outputs, covariate_rows, fill_covariates
 
 NAME = "simple_terramechanics"
@@ -186,6 +186,8 @@ class Sampling:
     keys: np.ndarray
     w_sd: float | np.ndarray = 0.0
     rho_sd: float | np.ndarray = 0.0
+    #: each sample's moisture deviation [%] (samples x the chunk's cells): replaces ``w_sd``
+    w_dev: np.ndarray | None = None
 
 
 def cell_model(db, gear: Gear, options, terms: Terms, n: int | None = None) -> CellModel:
@@ -369,9 +371,15 @@ def sample_cells(db, inp, gear: Gear, options, terms: Terms, sampling: Sampling,
     cls = arr(cls, np.int64) if np.asarray(cls).dtype.kind == "f" else np.ascontiguousarray(cls).reshape(-1)
     cells = MapInputs(cls, arr(inp.w), arr(inp.rho), arr(inp.temp), arr(inp.depth), arr(inp.grade), _NO_ASPECT)
     unc = sampling.unc
+    if sampling.w_dev is None:
+        dev = NO_DEVIATIONS
+    else:
+        dev = np.ascontiguousarray(np.asarray(sampling.w_dev, np.float32).reshape(-1, n))
+        if dev.shape[0] < int(unc.samples):
+            raise ValueError(f"{dev.shape[0]} moisture deviations per cell for {unc.samples} samples")
     draws = Draws(np.ascontiguousarray(sampling.keys, dtype=np.uint64).reshape(-1), arr(sampling.w_sd),
                   arr(sampling.rho_sd), int(unc.seed), int(unc.samples), bool(unc.database), float(dens.lo or 0.0),
-                  float(dens.hi or np.inf))
+                  float(dens.hi or np.inf), dev)
     sample_pass(cells, cell_model(db, gear, options, terms, n), draws, out)
     return out
 

@@ -56,8 +56,11 @@ BLOCK = 256
 CORRELATION = {"cell": 0, "class": 1, "polygon": 2, "tile": 3}
 #: a stochastic pass's draws: the cells' correlation keys (uint64), the state's standard
 #: deviations ``w_sd`` [%] and ``rho_sd`` [g/cm3] (size 1: every cell's), the seed, the number of
-#: samples, whether the database's spread is drawn, and the physical range of dry density
-Draws = namedtuple("Draws", ("keys", "w_sd", "rho_sd", "seed", "samples", "database", "rho_lo", "rho_hi"))
+#: samples, whether the database's spread is drawn, the physical range of dry density, and each
+#: sample's moisture deviation per cell (samples x cells, float32; :data:`NO_DEVIATIONS`: none)
+Draws = namedtuple("Draws", ("keys", "w_sd", "rho_sd", "seed", "samples", "database", "rho_lo", "rho_hi", "w_dev"))
+#: ``Draws.w_dev`` when the moisture is drawn from its sd (no sample's deviation given)
+NO_DEVIATIONS = np.empty((0, 0), np.float32)
 #: the variables' numbers in the counter (:data:`~ngnrmm_map.models.random.VARIABLES`)
 V = index_of(VARIABLES, "Variable", __name__)
 #: the database variables drawn per cell (rows of the deviates ``zd``)
@@ -88,6 +91,7 @@ class Uncertainty:
     density_sd_g_cm3: float | str = 0.05
     correlation: str = "polygon"          # cell | class | polygon | tile
     length_m: float = 0.0                 # tile side for correlation "tile"
+    moisture_draws: str | None = None     # each sample's moisture deviation (ngnrmm_map.moisture_draws)
 
     def sources(self) -> list[str]:
         """The sources of uncertainty, as the manifest lists them."""
@@ -97,6 +101,8 @@ class Uncertainty:
         for name, v in (("moisture_sd_pct", self.moisture_sd_pct), ("density_sd_g_cm3", self.density_sd_g_cm3)):
             if isinstance(v, str) or v > 0:
                 out.append(f"{name}: {v}")
+        if self.moisture_draws:
+            out.append(f"moisture_draws: {self.moisture_draws} (each sample's moisture deviation, where it has one)")
         return out
 
 
@@ -299,6 +305,7 @@ def _state_bounds(s0, m, inp, draws, slot_of_code, gs_cls, sc):
     """What the samples of a block share: the state's sds and the density's upper bound (the
     physical range, and 0.98 Gs of the cell's class: a soil has voids), and which cells draw."""
     w_sd, rho_sd, rho_hi = draws.w_sd, draws.rho_sd, draws.rho_hi
+    given = draws.w_dev.shape[0] > 0
     cls, w, rho = inp.cls, inp.w, inp.rho
     wsd, rsd, hi_b, wdr, rdr = sc.wsd, sc.rsd, sc.hi, sc.wdr, sc.rdr
     for j in range(m):
@@ -310,20 +317,26 @@ def _state_bounds(s0, m, inp, draws, slot_of_code, gs_cls, sc):
         hi = rho_hi if slot < 0 else min(rho_hi, 0.98 * gs_cls[slot])
         hi_b[j] = hi
         r, wi = rho[i], w[i]
-        wdr[j] = 1.0 if (wi == wi and wsd[j] > 0.0) else 0.0
+        wdr[j] = 1.0 if (wi == wi and (wsd[j] > 0.0 or given)) else 0.0
         rdr[j] = 1.0 if (r == r and r < hi and rsd[j] > 0.0) else 0.0
 
 
 @jit
 def _draw_state(s0, m, s, inp, draws, sc):
     """The soil state of sample s of the block's cells into ``sc.ws``, ``sc.rs``: the first draws
-    branch-free (SIMD lanes), then the few rejected ones (:func:`truncated_from`)."""
+    branch-free (SIMD lanes), then the few rejected ones (:func:`truncated_from`). Where the run
+    gives each sample's moisture deviation (``draws.w_dev``, samples x cells: a conditional
+    simulation, ``assimilate``), the moisture is the cell's plus it, held in the moisture's range
+    (a NaN deviation: the cell draws from its sd as without)."""
     w, rho, keys, seed, rho_lo = inp.w, inp.rho, draws.keys, draws.seed, draws.rho_lo
+    dev = draws.w_dev
+    given = dev.shape[0] > 0
     zw, zr, wsd, rsd, hi = sc.zw, sc.zr, sc.wsd, sc.rsd, sc.hi
     wdr, rdr, ws, rs, rejected = sc.wdr, sc.rdr, sc.ws, sc.rs, sc.fix
     for j in range(m):
         wi, ri = w[s0 + j], rho[s0 + j]
-        x = wi + wsd[j] * zw[j]
+        d = dev[s, s0 + j] if given else np.nan
+        x = wi + (d if d == d else wsd[j] * zw[j])
         y = ri + rsd[j] * zr[j]
         dw, dr_ = wdr[j] != 0.0, rdr[j] != 0.0
         okw = (_W_LO <= x) & (x <= _W_HI)
@@ -338,7 +351,9 @@ def _draw_state(s0, m, s, inp, draws, sc):
         i = s0 + j
         key = keys[i]
         if fix & _REJ_W:
-            ws[j] = truncated_from(w[i], wsd[j], _W_LO, _W_HI, zw[j], seed, key, s, V.moisture)
+            d = dev[s, i] if given else np.nan
+            ws[j] = min(max(w[i] + d, _W_LO), _W_HI) if d == d else \
+                truncated_from(w[i], wsd[j], _W_LO, _W_HI, zw[j], seed, key, s, V.moisture)
         if fix & _REJ_RHO:
             rs[j] = truncated_from(rho[i], rsd[j], rho_lo, hi[j], zr[j], seed, key, s, V.density)
 
