@@ -5,7 +5,8 @@ A NetCDF file (``xarray``, NetCDF 3 by SciPy) with the variable ``moisture_devia
 [%-points] of dimensions (``uscs``: class codes, ``sample``, ``y``, ``x``: the lattice's node
 coordinates in the grid's CRS, ``y`` descending), and the attribute ``crs`` (WKT). A cell of a
 class in the file takes, in sample s, the bilinear interpolation of that class's field s at its
-centre; a cell of another class draws its moisture from the run's sd as without the file.
+centre (a field of class code 0 is every soil class's); a cell of another class draws its
+moisture from the run's sd as without the file.
 """
 
 from __future__ import annotations
@@ -18,6 +19,10 @@ import numpy as np
 from .errors import InputError
 
 VARIABLE = "moisture_deviation_pct"
+#: the class code of a field that every soil class takes (a correction across the classes)
+ALL_SOIL = 0
+#: the soil classes' codes (1 .. 15)
+SOIL = tuple(range(1, 16))
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,7 @@ class MoistureDraws:
         fi = (self.y0 - np.asarray(y, float).reshape(-1)) / self.dy
         fj = (np.asarray(x, float).reshape(-1) - self.x0) / self.dx
         for k, c in enumerate(self.codes):
-            sel = np.flatnonzero(cls == c)
+            sel = np.flatnonzero(np.isin(cls, SOIL) if c == ALL_SOIL else cls == c)
             if not sel.size:
                 continue
             for s in range(samples):

@@ -131,6 +131,7 @@ def _read(p):
 
 def figure(out, prior, new, patch, grid, png):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import ListedColormap
     from matplotlib.figure import Figure
     import geopandas as gpd
 
@@ -141,33 +142,44 @@ def figure(out, prior, new, patch, grid, png):
     g0, g1, gt = _read(prior / "go_nogo.tif"), _read(new / "go_nogo.tif"), _read(out / "truth/go_nogo.tif")
     segs = gpd.read_file(new / "drives.gpkg")
     rep = json.loads((new / "assimilation.json").read_text())
-    fig = Figure(figsize=(20, 5.4))
+    fig = Figure(figsize=(20, 10))
     FigureCanvasAgg(fig)
-    ax = fig.subplots(1, 4)
-    fig.subplots_adjust(left=0.03, right=0.97, bottom=0.08, top=0.86, wspace=0.3)
+    ax = fig.subplots(2, 4)
+    fig.subplots_adjust(left=0.03, right=0.97, bottom=0.04, top=0.9, wspace=0.3, hspace=0.2)
     top = float(max(np.nanmax(patch), 1.0))
-    im = ax[0].imshow(np.ma.masked_where(np.ma.getmaskarray(corr), patch), cmap="BrBG_r", vmin=-top, vmax=top,
-                      extent=ext)
-    fig.colorbar(im, ax=ax[0], shrink=0.75, label="%-points")
-    ax[0].set_title("hidden truth: moisture offset")
-    im = ax[1].imshow(corr, cmap="BrBG_r", vmin=-top, vmax=top, extent=ext)
-    fig.colorbar(im, ax=ax[1], shrink=0.75, label="%-points")
-    segs.plot(ax=ax[1], color="black", linewidth=0.8)
-    ax[1].set_title("assimilated: kriged correction, drives")
-    for a, p, t in ((ax[2], p0, "P(GO) before"), (ax[3], p1, "P(GO) after")):
+    im = ax[0, 0].imshow(np.ma.masked_where(np.ma.getmaskarray(corr), patch), cmap="BrBG_r", vmin=-top, vmax=top,
+                         extent=ext)
+    fig.colorbar(im, ax=ax[0, 0], shrink=0.75, label="%-points")
+    ax[0, 0].set_title("truth: the hidden moisture offset")
+    im = ax[0, 1].imshow(corr, cmap="BrBG_r", vmin=-top, vmax=top, extent=ext)
+    fig.colorbar(im, ax=ax[0, 1], shrink=0.75, label="%-points")
+    segs.plot(ax=ax[0, 1], color="black", linewidth=0.8)
+    ax[0, 1].set_title("corrected: kriged offset, and the drives")
+    for a, p, t in ((ax[0, 2], p0, "P(GO) before"), (ax[0, 3], p1, "P(GO) after")):
         im = a.imshow(p, cmap="RdYlGn", vmin=0, vmax=1, extent=ext)
         fig.colorbar(im, ax=a, shrink=0.75)
         a.set_title(t)
+    cm = ListedColormap(["#d7191c", "#1a9641"])
+    for a, g, t in ((ax[1, 0], g0, "GO/NOGO: prior"), (ax[1, 1], gt, "GO/NOGO: truth"), (ax[1, 2], g1, "GO/NOGO: corrected")):
+        a.imshow(g, cmap=cm, vmin=0, vmax=1, extent=ext, interpolation="nearest")
+        a.set_title(t)
     differ = (g0 != gt).filled(False)
     agree = (g1 == gt).filled(False)
+    code = np.ma.masked_where(~differ, np.where(agree, 1, 0))
+    ax[1, 3].imshow(code, cmap=ListedColormap(["#7b3294", "#fdb863"]), vmin=0, vmax=1, extent=ext,
+                    interpolation="nearest")
+    segs.plot(ax=ax[1, 3], color="black", linewidth=0.5)
+    ax[1, 3].set_title("prior wrong: still wrong (purple), right after (orange)")
     lodo = rep["lodo"]["pooled"]
     fig.suptitle(f"sample theatre: {int(differ.sum())} cells whose GO/NOGO the prior map has wrong; after the "
                  f"update {int((differ & agree).sum())} of them agree with the truth. Leave-one-drive-out RMSE of "
-                 f"rut depth {1000 * lodo['rmse_rut_depth_m_prior']:.1f} -> {1000 * lodo['rmse_rut_depth_m_corrected']:.1f} mm",
-                 fontsize=10)
-    fig.savefig(png, dpi=80)
+                 f"rut depth {1000 * lodo['rmse_rut_depth_m_prior']:.1f} -> {1000 * lodo['rmse_rut_depth_m_corrected']:.1f} mm, "
+                 f"of mu_soil {lodo['rmse_mu_soil_prior']:.4f} -> {lodo['rmse_mu_soil_corrected']:.4f}", fontsize=11)
+    fig.savefig(png, dpi=70)
     summary = {"cells_prior_wrong": int(differ.sum()), "of_them_right_after": int((differ & agree).sum()),
+               "cells_prior_right_now_wrong": int((~differ & ~agree & ~np.ma.getmaskarray(g0)).sum()),
                "p_go_mean_before": float(p0.mean()), "p_go_mean_after": float(p1.mean()), "lodo": lodo,
+               "mode": rep["correction"]["mode"], "lodo_score_by_mode": rep["correction"]["lodo_score_by_mode"],
                "variogram": {k: v for k, v in rep["variogram"].items() if k != "empirical"},
                "counts": rep["counts"]}
     (out / "demo.json").write_text(json.dumps(summary, indent=2))

@@ -290,3 +290,36 @@ def test_stochastic_new_run_draws_a_conditional_simulation_and_sharpens_along_th
     assert r.exit_code == 0, r.output
     with rasterio.open(tmp_path / "again/p_go.tif") as a:
         np.testing.assert_array_equal(a.read(1), p1.filled(-9999.0))
+
+
+def test_logs_in_another_crs_and_the_log_vehicle(tmp_path):
+    from pyproj import Transformer
+
+    prior = _prior(tmp_path, 2)
+    truth = {**prior, "moisture": prior["moisture"] + S.wet_patch(PATCH_RC, PATCH_R, WET)}
+    S.simulate_logs(truth, tmp_path / "utm.csv", 2, n_drives=4)
+    df = pd.read_csv(tmp_path / "utm.csv")
+    lon, lat = Transformer.from_crs(S.UTM, "EPSG:4326", always_xy=True).transform(df["x"].to_numpy(), df["y"].to_numpy())
+    df.assign(x=lon, y=lat).to_csv(tmp_path / "lonlat.csv", index=False)
+    runner = CliRunner()
+    a = runner.invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "utm.csv"), "--out",
+                            str(tmp_path / "a"), "--quiet"])
+    b = runner.invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "lonlat.csv"), "--crs", "EPSG:4326",
+                            "--out", str(tmp_path / "b"), "--quiet"])
+    assert a.exit_code == 0 and b.exit_code == 0, a.output + b.output
+    ca = json.loads((tmp_path / "a/manifest.json").read_text())["assimilation"]["counts"]
+    cb = json.loads((tmp_path / "b/manifest.json").read_text())["assimilation"]["counts"]
+    # the same samples (a sample every 10 m on 30 m cells sits on a cell edge every third step, where
+    # the round trip through longitude and latitude may move it across by a nanometre)
+    assert abs(ca["samples_used"] - cb["samples_used"]) <= 0.01 * ca["samples_used"]
+    assert abs(ca["segments"] - cb["segments"]) <= 0.01 * ca["segments"]
+    # a tracked vehicle made the logs: exit 2 with the reason
+    r = runner.invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "utm.csv"), "--log-vehicle",
+                            "tracked_m113", "--out", str(tmp_path / "c")])
+    assert r.exit_code == 2 and "tracked" in r.output and "wheeled" in r.output
+    # a heavier logging vehicle than the map's: its own running gear inverts the logs
+    r = runner.invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "utm.csv"), "--log-vehicle",
+                            "hmmwv_m1097", "--out", str(tmp_path / "d"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "d/assimilation.json").read_text())
+    assert m["log_vehicle"] == "hmmwv_m1097"

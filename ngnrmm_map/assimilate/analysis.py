@@ -4,7 +4,7 @@ leave-one-drive-out scores. No output is written here (:mod:`.folder` writes the
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -14,7 +14,8 @@ from .. import codes
 from ..errors import InputError
 from .inversion import OFFSETS, Forward, SampleCells, class_misfit, identify_segments, misfit, offset_posterior
 from .logs import Samples
-from .segments import segment_ids, segment_table
+from .segments import MIN_SAMPLES, segment_ids, segment_table
+from ..moisture_draws import ALL_SOIL
 from .spatial import Variogram, class_kriging, fit_variogram
 
 log = logging.getLogger(__name__)
@@ -29,6 +30,15 @@ CLASS_TEST_P = 0.999
 STRUCTURE_TEST_P = 0.01
 #: most segments of a polygon the other classes are tried on
 CLASS_TEST_MAX_SEGMENTS = 40
+#: the fitted variogram's length scale is tried at these fractions too, in turn: a shorter one is
+#: kept while each step predicts the held-out drives better by ACROSS_CLASSES_GAIN or more (the
+#: variogram of one patch rises to the largest lag, so its fit often sits at the bound)
+LENGTH_FRACTIONS = (0.5, 0.25, 0.125, 0.0625)
+#: the spatial models: one kriging per soil class, or one over every class
+MODES = ("class", "pooled")
+#: how much better (relative leave-one-drive-out score) the model over every class must predict
+#: the held-out drives for a correction to cross the classes' boundaries
+ACROSS_CLASSES_GAIN = 0.05
 #: fewest segments a polygon needs for the class test
 CLASS_TEST_MIN_SEGMENTS = 3
 SOIL_CODES = tuple(range(1, len(codes.USCS_CLASSES) + 1))
@@ -116,7 +126,7 @@ def krige_classes(vg: Variogram, segs: pd.DataFrame, still=frozenset()) -> dict:
     (the classes ``still`` keep mean 0: their data show no correction)."""
     out = {}
     use = segs[segs["in_kriging"]]
-    for c, g in use.groupby("uscs"):
+    for c, g in use.groupby("unit"):
         k = class_kriging(vg, g["x"].to_numpy(), g["y"].to_numpy(), g["offset_mean"].to_numpy(),
                           g["offset_sd"].to_numpy() ** 2)
         if k is not None:
@@ -130,7 +140,7 @@ def predict_offsets(kriging: dict, vg: Variogram, segs: pd.DataFrame):
     mean = np.zeros(len(segs))
     var = np.full(len(segs), vg.sill)
     for c, k in kriging.items():
-        sel = (segs["uscs"] == c).to_numpy()
+        sel = (segs["unit"] == c).to_numpy()
         if sel.any():
             m, v = k(segs["x"].to_numpy()[sel], segs["y"].to_numpy()[sel])
             mean[sel], var[sel] = m, v
@@ -163,7 +173,7 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
     segs = segment_table(seg, s.x, s.y, s.drive, st.cls, st.polygon, s.rut, s.tractive, s.net, s.grade,
                          st.elevation)
     short = ~np.isin(seg, segs.index.to_numpy())
-    s = s.take(~short, "in a segment of fewer than 3 samples")
+    s = s.take(~short, f"in a segment of fewer than {MIN_SAMPLES} samples")
     st = _sub(st, ~short)
     seg = seg[~short]
     # segment numbers 0 .. n-1 in table order
@@ -194,21 +204,57 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
     segs["in_kriging"] = ~segs["polygon"].isin(wrong) & np.isfinite(segs["offset_mean"])
     use = segs[segs["in_kriging"]]
     x0, y0, x1, y1 = grid.bounds
-    vg = fit_variogram(use["x"].to_numpy(), use["y"].to_numpy(), use["offset_mean"].to_numpy(),
-                       use["offset_sd"].to_numpy() ** 2, use["uscs"].to_numpy(),
-                       max_lag=float(np.hypot(x1 - x0, y1 - y0)) / 3.0, min_lag=max(segment_m, max(grid.res)),
-                       range_m=range_m)
+    fit = dict(max_lag=float(np.hypot(x1 - x0, y1 - y0)) / 3.0, min_lag=max(segment_m, max(grid.res)), range_m=range_m)
+    xy = (use["x"].to_numpy(), use["y"].to_numpy(), use["offset_mean"].to_numpy(), use["offset_sd"].to_numpy() ** 2)
+    models = {}
+    for mode in MODES:
+        segs["unit"] = segs["uscs"].astype(np.int64) if mode == "class" else ALL_SOIL
+        vg_m = fit_variogram(*xy, segs.loc[use.index, "unit"].to_numpy(), **fit)
+        tried = [spatial_model(vg_m, segs, mu_t, z_t)]
+        if range_m is None:
+            for f in LENGTH_FRACTIONS:
+                tried.append(spatial_model(replace(vg_m, len_scale=f * vg_m.len_scale,
+                                                   fit=f"{vg_m.fit}, length scale x {f} by leave-one-drive-out"),
+                                           segs, mu_t, z_t))
+        scores = [t["lodo"]["pooled"]["score"] for t in tried]
+        # shorter while each step predicts the held-out drives better by ACROSS_CLASSES_GAIN or more
+        best = 0
+        for k in range(1, len(tried)):
+            if scores[k] is None or scores[best] is None or not scores[k] < (1.0 - ACROSS_CLASSES_GAIN) * scores[best]:
+                break
+            best = k
+        models[mode] = tried[best]
+        models[mode]["lodo"]["length_scales_tried"] = {round(t["variogram"].len_scale, 1): v
+                                                       for t, v in zip(tried, scores)}
+    score = {m: models[m]["lodo"]["pooled"]["score"] for m in MODES}
+    # a correction crosses the classes' boundaries only when the data say so: the pooled model
+    # predicts the held-out drives better by at least ACROSS_CLASSES_GAIN
+    mode = "pooled" if (score["pooled"] is not None and score["class"] is not None
+                        and score["pooled"] < (1.0 - ACROSS_CLASSES_GAIN) * score["class"]) else "class"
+    chosen = models[mode]
+    segs["unit"] = segs["uscs"].astype(np.int64) if mode == "class" else ALL_SOIL
+    for k, v in chosen["columns"].items():
+        segs[k] = v
+    vg, kriging, departs, lodo = chosen["variogram"], chosen["kriging"], chosen["departs"], chosen["lodo"]
+    lodo["mode"] = mode
+    lodo["scores_by_mode"] = score
+    counts["units"] = {("all soil classes" if c == ALL_SOIL else codes.USCS_CLASSES[c - 1]): t
+                       for c, t in departs.items()}
+    return Analysis(segs, cells, vg, kriging, polygons_out, lodo, counts, segs.attrs.get("sample_sd", {}),
+                    (s.x, s.y))
+
+
+def spatial_model(vg: Variogram, segs: pd.DataFrame, mu_t, z_t) -> dict:
+    """The kriging of the segments' offsets by ``segs["unit"]`` (a class, or :data:`ALL_SOIL`),
+    the structure test, the corrected and kriged columns and the leave-one-drive-out scores."""
     departs = structure_test(segs)
     still = frozenset(c for c, t in departs.items() if not t["departs"])
     kriging = krige_classes(vg, segs, still)
     km, ksd = predict_offsets(kriging, vg, segs)
-    segs["corr_offset_mean"], segs["corr_offset_sd"] = km, ksd
-    segs["corrected_mu_soil"] = _expected(mu_t, km, ksd)
-    segs["corrected_rut_depth_m"] = _expected(z_t, km, ksd)
-    lodo = leave_one_drive_out(vg, segs, mu_t, z_t, still)
-    counts["classes"] = {codes.USCS_CLASSES[c - 1]: t for c, t in departs.items()}
-    return Analysis(segs, cells, vg, kriging, polygons_out, lodo, counts, segs.attrs.get("sample_sd", {}),
-                    (s.x, s.y))
+    cols = {"corr_offset_mean": km, "corr_offset_sd": ksd, "corrected_mu_soil": _expected(mu_t, km, ksd),
+            "corrected_rut_depth_m": _expected(z_t, km, ksd)}
+    lodo, lodo_cols = leave_one_drive_out(vg, segs, mu_t, z_t, still)
+    return {"variogram": vg, "kriging": kriging, "departs": departs, "lodo": lodo, "columns": {**cols, **lodo_cols}}
 
 
 def structure_test(segs: pd.DataFrame) -> dict:
@@ -218,7 +264,7 @@ def structure_test(segs: pd.DataFrame) -> dict:
     from scipy.stats import chi2 as chi2_dist
 
     use = segs[segs["in_kriging"]]
-    groups = list(use.groupby("uscs"))
+    groups = list(use.groupby("unit"))
     level = STRUCTURE_TEST_P / max(len(groups), 1)
     out = {}
     for c, g in groups:
@@ -306,7 +352,8 @@ def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=froz
         idx = np.flatnonzero(held)
         lodo_mu[held] = _expected(mu_t[:, idx], m, sd)
         lodo_z[held] = _expected(z_t[:, idx], m, sd)
-    segs["lodo_offset"], segs["lodo_mu_soil"], segs["lodo_rut_depth_m"] = lodo_off, lodo_mu, lodo_z
+    cols = {"lodo_offset": lodo_off, "lodo_mu_soil": lodo_mu, "lodo_rut_depth_m": lodo_z}
+    segs = segs.assign(**cols)
 
     def rmse(a, b):
         return float(np.sqrt(np.mean((a - b) ** 2))) if len(a) else None
@@ -325,5 +372,9 @@ def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=froz
     for q in ("mu_soil", "rut_depth_m"):
         p, c = pooled[f"rmse_{q}_prior"], pooled[f"rmse_{q}_corrected"]
         pooled[f"gain_{q}"] = (1.0 - c / p) if p else None
+    e = (((segs["mu_soil"] - segs["lodo_mu_soil"]) / segs["mu_soil_se"]) ** 2
+         + ((segs["rut_depth_m"] - segs["lodo_rut_depth_m"]) / segs["rut_depth_se_m"]) ** 2)
+    pooled["score"] = float(np.sqrt(np.nanmean(e) / 2.0)) if len(segs) else None
     return {"method": "each drive's segments predicted by kriging the other drives' offsets (same variogram), "
-                      "scored against the observed segment means", "pooled": pooled, "drives": per}
+                      "scored against the observed segment means; score: RMS of the residuals in standard "
+                      "errors", "pooled": pooled, "drives": per}, cols

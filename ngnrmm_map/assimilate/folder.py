@@ -33,6 +33,7 @@ from .. import codes
 from ..errors import ConfigError, InputError, OutputError
 from ..io.folder import new_run_id, read_manifest
 from ..io.writers import FLOAT_NODATA, OutputSpec, WindowWriter, blocksize, cast_for, convert, open_stage
+from ..moisture_draws import ALL_SOIL
 from .analysis import SIGNIFICANT_Z, SOIL_CODES, Analysis, analyse
 from .logs import read_logs, to_grid_crs
 from .spatial import Lattice
@@ -50,6 +51,8 @@ CORRECTED = OutputSpec("moisture_pct_corrected.tif", "moisture_corrected", "floa
 POSTERIOR_SD = OutputSpec("moisture_sd_pct_posterior.tif", "moisture_sd_posterior", "float32", FLOAT_NODATA,
                           "moisture standard deviation left by the logs (input of this run's samples)", "%",
                           "AVERAGE", overviews=False)
+#: the corrected moisture takes the offset where it is significant only (the prior stands elsewhere)
+APPLY_SIGNIFICANT_ONLY = True
 #: each sample's moisture deviation of the kriged classes (a conditional simulation)
 DRAWS_FILE = "moisture_draws_pct.nc"
 ASSIMILATION_FILES = ("config.yaml", "drives.gpkg", "assimilation.json", "assimilation.png",
@@ -122,7 +125,7 @@ class CorrectionField:
         mean = np.zeros(cls.shape)
         var = np.full(cls.shape, self.sill)
         for c, (fm, fv) in self.fields.items():
-            sel = cls == c
+            sel = np.isin(cls, SOIL_CODES) if c == ALL_SOIL else cls == c
             if sel.any():
                 mean[sel] = self.lattice.interpolate(fm, x[sel], y[sel])
                 var[sel] = self.lattice.interpolate(fv, x[sel], y[sel])
@@ -131,12 +134,13 @@ class CorrectionField:
         out = np.full((4,) + cls.shape, np.nan, np.float32)
         out[0] = np.where(soil, mean, np.nan)
         out[1] = np.where(soil, sd, np.nan)
-        out[2] = np.where(np.isfinite(w), np.where(soil, np.maximum(w + mean, 0.0), w), np.nan)
+        sig = soil & (np.abs(mean) >= SIGNIFICANT_Z * np.maximum(sd, 1e-12))
+        applied = np.where(sig, mean, 0.0) if APPLY_SIGNIFICANT_ONLY else mean
+        out[2] = np.where(np.isfinite(w), np.where(soil, np.maximum(w + applied, 0.0), w), np.nan)
         if self.prior_sd is not None:
             frac = np.clip(var / self.sill, 0.0, 1.0) if self.sill > 0 else np.ones(cls.shape)
             p = self.prior_sd if sd_prior is None else sd_prior
             out[3] = np.where(np.isfinite(w), p * np.sqrt(np.where(soil, frac, 1.0)), np.nan)
-        sig = soil & (np.abs(mean) >= SIGNIFICANT_Z * np.maximum(sd, 1e-12))
         with self.lock:
             self.stats["soil_cells"] += int(soil.sum())
             self.stats["significant_cells"] += int(sig.sum())
@@ -490,7 +494,10 @@ def build_report(a: Analysis, run_dir, prior_manifest, logs, veh, segment_m, t_a
         "correction": {"quantity": "moisture offset [%-points, gravimetric]",
                        "significance": f"|mean| >= {SIGNIFICANT_Z} posterior sd",
                        "segments_in_kriging": int(segs["in_kriging"].sum()),
-                       "classes_kriged": [codes.USCS_CLASSES[c - 1] for c in sorted(a.kriging)]},
+                       "kriged": a.lodo["mode"] == "pooled" and "every soil class together (the data say the "
+                                 "correction crosses the classes' boundaries)" or
+                                 [codes.USCS_CLASSES[c - 1] for c in sorted(a.kriging)],
+                       "mode": a.lodo["mode"], "lodo_score_by_mode": a.lodo["scores_by_mode"]},
         "polygons": a.polygons,
         "disagreeing_polygons": wrong,
         "lodo": a.lodo,

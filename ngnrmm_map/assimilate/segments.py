@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 #: fewest samples a segment keeps
-MIN_SAMPLES = 3
+MIN_SAMPLES = 2
 #: standard-error floors of a segment mean: motion-resistance coefficient [-], rut depth [m] and
 #: the rut depth's relative part [-] (reading error of a rut profile, model error of the static
 #: sinkage as a rut)
