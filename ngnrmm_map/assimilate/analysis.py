@@ -332,7 +332,7 @@ def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list
     return out
 
 
-def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=frozenset()) -> dict:
+def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=frozenset()) -> tuple[dict, dict]:
     """Each drive's segments predicted from the other drives (the same variogram; the posterior
     predictive mean over the kriged offset's distribution, :func:`_expected`): the prior's and
     the corrected RMSE of mu_soil and rut depth against the observed segment means, per drive and
