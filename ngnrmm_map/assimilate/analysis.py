@@ -12,7 +12,7 @@ import pandas as pd
 
 from .. import codes
 from ..errors import InputError
-from .inversion import OFFSETS, Forward, SampleCells, class_misfit, identify_segments, misfit, offset_posterior
+from .inversion import OFFSETS, THREADS, Forward, SampleCells, class_misfit, identify_segments, misfit, offset_posterior
 from .logs import Samples
 from .segments import MIN_SAMPLES, segment_ids, segment_table
 from ..moisture_draws import ALL_SOIL
@@ -211,18 +211,16 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
         segs["unit"] = segs["uscs"].astype(np.int64) if mode == "class" else ALL_SOIL
         vg_m = fit_variogram(*xy, segs.loc[use.index, "unit"].to_numpy(), **fit)
         tried = [spatial_model(vg_m, segs, mu_t, z_t)]
-        if range_m is None:
-            for f in LENGTH_FRACTIONS:
-                tried.append(spatial_model(replace(vg_m, len_scale=f * vg_m.len_scale,
-                                                   fit=f"{vg_m.fit}, length scale x {f} by leave-one-drive-out"),
-                                           segs, mu_t, z_t))
-        scores = [t["lodo"]["pooled"]["score"] for t in tried]
         # shorter while each step predicts the held-out drives better by ACROSS_CLASSES_GAIN or more
-        best = 0
-        for k in range(1, len(tried)):
-            if scores[k] is None or scores[best] is None or not scores[k] < (1.0 - ACROSS_CLASSES_GAIN) * scores[best]:
+        for f in (LENGTH_FRACTIONS if range_m is None else ()):
+            nxt = spatial_model(replace(vg_m, len_scale=f * vg_m.len_scale,
+                                        fit=f"{vg_m.fit}, length scale x {f} by leave-one-drive-out"), segs, mu_t, z_t)
+            tried.append(nxt)
+            a, b = tried[-2]["lodo"]["pooled"]["score"], nxt["lodo"]["pooled"]["score"]
+            if a is None or b is None or not b < (1.0 - ACROSS_CLASSES_GAIN) * a:
                 break
-            best = k
+        best = len(tried) - 1 if len(tried) > 1 and _better(tried[-1], tried[-2]) else max(len(tried) - 2, 0)
+        scores = [t["lodo"]["pooled"]["score"] for t in tried]
         models[mode] = tried[best]
         models[mode]["lodo"]["length_scales_tried"] = {round(t["variogram"].len_scale, 1): v
                                                        for t, v in zip(tried, scores)}
@@ -242,6 +240,12 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
                        for c, t in departs.items()}
     return Analysis(segs, cells, vg, kriging, polygons_out, lodo, counts, segs.attrs.get("sample_sd", {}),
                     (s.x, s.y))
+
+
+def _better(a: dict, b: dict) -> bool:
+    """Whether model ``a`` predicts the held-out drives better than ``b`` by ACROSS_CLASSES_GAIN."""
+    sa, sb = a["lodo"]["pooled"]["score"], b["lodo"]["pooled"]["score"]
+    return sa is not None and sb is not None and sa < (1.0 - ACROSS_CLASSES_GAIN) * sb
 
 
 def spatial_model(vg: Variogram, segs: pd.DataFrame, mu_t, z_t) -> dict:
@@ -342,12 +346,21 @@ def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=froz
     lodo_off = np.full(len(segs), np.nan)
     drives = list(dict.fromkeys(segs["drive"]))
     per = []
-    for d in drives:
+
+    def held_out(d):
         held = (segs["drive"] == d).to_numpy()
-        others = segs.copy()
-        others["in_kriging"] = others["in_kriging"] & ~held
+        # the kriging of the units the held-out drive crosses, from the other drives' segments
+        others = segs[segs["unit"].isin(segs.loc[held, "unit"].unique())].copy()
+        others["in_kriging"] = others["in_kriging"] & (others["drive"] != d)
         kr = krige_classes(vg, others, still)
         m, sd = predict_offsets(kr, vg, segs[held])
+        return held, m, sd
+
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(THREADS) as ex:           # GSTools' solves release the GIL in LAPACK
+        results = list(ex.map(held_out, drives))
+    for held, m, sd in results:
         lodo_off[held] = m
         idx = np.flatnonzero(held)
         lodo_mu[held] = _expected(mu_t[:, idx], m, sd)

@@ -46,4 +46,4 @@ def draw_assimilation(folder: Path, a, png: Path, run_id: str | None = None):
                                                           f"{p['best_class']}" for p in wrong[:4]),
                  ha="center", fontsize=9, color="#b2182b")
     fig.suptitle("assimilation of vehicle logs" + (f"  (run {run_id})" if run_id else ""), fontsize=11)
-    fig.savefig(png, dpi=90)
+    fig.savefig(png, dpi=80)
