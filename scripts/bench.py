@@ -467,8 +467,18 @@ def main(argv=None):
             res["by_heading_s"] = round(time.perf_counter() - t, 2)
             res["by_heading_timings_s"] = man_h["timings_s"]
             if not a.no_assimilate:
-                res.update(assimilation_run(work, work / "run_heading"))
-                res["ratio_assimilate"] = round(res["assimilate_s"] / res["by_heading_s"], 3)
+                # interleaved: assimilate, then the default run again, three times; medians
+                rounds, defaults = [], [res["by_heading_s"]]
+                for k in range(3):
+                    rounds.append(assimilation_run(work, work / "run_heading"))
+                    t = time.perf_counter()
+                    run_pipeline(run_heading, out_dir=work / "run_heading", overwrite=True, progress=False)
+                    defaults.append(round(time.perf_counter() - t, 2))
+                res.update(rounds[-1])
+                res["assimilate_s"] = float(np.median([r["assimilate_s"] for r in rounds]))
+                res["assimilate_rounds_s"] = [r["assimilate_s"] for r in rounds]
+                res["default_rounds_s"] = defaults
+                res["ratio_assimilate"] = round(res["assimilate_s"] / float(np.median(defaults)), 3)
     res["compile_s"] = man["timings_s"]["compile_s"]
     res["timings_s"] = man["timings_s"]
     res["ratio_self"] = round(res["pipeline_s"] / res["io_floor_s"], 3)
