@@ -323,3 +323,12 @@ def test_logs_in_another_crs_and_the_log_vehicle(tmp_path):
     assert r.exit_code == 0, r.output
     m = json.loads((tmp_path / "d/assimilation.json").read_text())
     assert m["log_vehicle"] == "hmmwv_m1097"
+    # a fixed practical range: an exponential model with that range, not a fitted one
+    r = runner.invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "utm.csv"), "--variogram-range",
+                            "800", "--out", str(tmp_path / "e"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    v = json.loads((tmp_path / "e/assimilation.json").read_text())["variogram"]
+    assert v["fit"] == "fixed range" and v["alpha"] == 1.0 and v["practical_range_m"] == pytest.approx(800.0)
+    r = runner.invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "utm.csv"), "--variogram-range",
+                            "far", "--out", str(tmp_path / "f")])
+    assert r.exit_code == 2 and "--variogram-range" in r.output
