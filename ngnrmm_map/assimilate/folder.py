@@ -435,6 +435,10 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
         from .._version import __version__
         tags["software"] = f"ngnrmm-map {__version__}"
         t1 = time.perf_counter()
+        if cls_all is not None:                       # the class raster, read once
+            import dask.array as da
+
+            layers = {**layers, "uscs": da.from_array(cls_all, chunks=layers["uscs"].chunks)}
         staged = write_rasters(field, layers, grid, chunks, scratch, run_id, tags, sd_layer)
         if draws is not None:
             draws.write(scratch / DRAWS_FILE)
@@ -457,9 +461,9 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
 
 def polygon_ids(run, grid, chunks, uscs_layer, at=None):
     """Soil polygon ids per cell, and the class raster when it was read (else None): the vector
-    soil map's features, else the connected areas of one class in the class raster (8-connected;
-    the whole class raster is read, 9 bytes a cell), of the classes under the cells ``at``
-    (rows, cols; None: every class)."""
+    soil map's features, else the connected areas of one class in the class raster (8-connected,
+    numbered within the class; the whole class raster is read, 9 bytes a cell), of the classes
+    under the cells ``at`` (rows, cols; None: every class)."""
     from ..soil_polygons import polygon_layer
 
     p = polygon_layer(run, grid, chunks)
@@ -468,15 +472,15 @@ def polygon_ids(run, grid, chunks, uscs_layer, at=None):
     from scipy import ndimage
 
     cls = np.asarray(uscs_layer.compute())
+    # the areas are numbered within their class (a polygon is the class and its number; the classes'
+    # areas do not overlap, so their numbers add into one raster)
     ids = np.zeros(cls.shape, np.int32)
     lab = np.empty(cls.shape, np.int32)
-    base = 0
     for c in np.unique(cls if at is None else cls[at]):
         if c not in SOIL_CODES:
             continue
-        n = ndimage.label(cls == c, structure=np.ones((3, 3)), output=lab)
-        np.add(lab, base, out=ids, where=lab > 0)
-        base += n
+        ndimage.label(cls == c, structure=np.ones((3, 3)), output=lab)
+        np.add(ids, lab, out=ids)
     return ids, cls
 
 
