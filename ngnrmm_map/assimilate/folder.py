@@ -239,8 +239,18 @@ class Addenda:
             with writing(stage / (spec.name[:-4] + ".qml")):
                 (stage / (spec.name[:-4] + ".qml")).write_text(qml_correction(spec, self.field, run_id))
             names.append(spec.name[:-4] + ".qml")
-        with writing(stage / "drives.gpkg"):
-            write_drives(self.a, self.grid, stage / "drives.gpkg")
+        import threading as _threading
+
+        gpkg_error: list = []
+
+        def gpkg():
+            try:
+                with writing(stage / "drives.gpkg"):
+                    write_drives(self.a, self.grid, stage / "drives.gpkg")
+            except BaseException as exc:            # re-raised in this thread below
+                gpkg_error.append(exc)
+        writer = _threading.Thread(target=gpkg, name="drives.gpkg", daemon=True)
+        writer.start()
         names.append("drives.gpkg")
         self.report["run_id"] = run_id
         self.report["correction"].update(self.field.stats)
@@ -252,7 +262,12 @@ class Addenda:
         png = stage / "assimilation.png"
         with writing(png):
             from .figure import draw_assimilation
-            draw_assimilation(stage, self.a, png, run_id)
+            try:
+                draw_assimilation(stage, self.a, png, run_id)
+            finally:
+                writer.join()
+        if gpkg_error:
+            raise gpkg_error[0]
         verify_png(png)
         names.append("assimilation.png")
         return names

@@ -30,7 +30,7 @@ import numpy as np
 #: largest number of kriging points of one class (bins above it)
 MAX_POINTS = 300
 #: most points of one class the empirical variogram pairs (a seeded sample beyond)
-MAX_VARIOGRAM_POINTS = 600
+MAX_VARIOGRAM_POINTS = 400
 #: largest side of the kriging lattice [nodes]
 MAX_NODES = 96
 #: largest shape of the stable model: near 2 (Gaussian) the kriging overshoots between data
