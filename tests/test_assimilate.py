@@ -332,3 +332,46 @@ def test_logs_in_another_crs_and_the_log_vehicle(tmp_path):
     r = runner.invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "utm.csv"), "--variogram-range",
                             "far", "--out", str(tmp_path / "f")])
     assert r.exit_code == 2 and "--variogram-range" in r.output
+
+
+def test_wheel_power_with_the_grade_gives_the_soil_resistance_of_mr_coef(tmp_path):
+    # P = (mu_soil + G) W v with the logged grade G = grade_pct / 100: the segments' mu_soil equal
+    # those of the same logs given as mr_coef
+    import geopandas as gpd
+
+    from ngnrmm_map.config import load_vehicle
+    from ngnrmm_map.resources import resolve_vehicle
+
+    prior = _prior(tmp_path, 3)
+    truth = {**prior, "moisture": prior["moisture"] + S.wet_patch(PATCH_RC, PATCH_R, WET)}
+    S.simulate_logs(truth, tmp_path / "mr.csv", 3, n_drives=2)
+    df = pd.read_csv(tmp_path / "mr.csv")
+    grade = np.random.default_rng(0).uniform(-8, 8, len(df))
+    W = load_vehicle(resolve_vehicle(S.VEHICLE)).weight_N
+    power = df.assign(grade_pct=grade, wheel_power_W=(df["mr_coef"] + grade / 100) * W * df["ground_speed_mps"])
+    power.drop(columns="mr_coef").to_csv(tmp_path / "power.csv", index=False)
+    runner = CliRunner()
+    for name in ("mr", "power"):
+        r = runner.invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / f"{name}.csv"), "--out",
+                                str(tmp_path / f"out_{name}"), "--quiet"])
+        assert r.exit_code == 0, r.output
+    a = gpd.read_file(tmp_path / "out_mr/drives.gpkg")
+    b = gpd.read_file(tmp_path / "out_power/drives.gpkg")
+    np.testing.assert_allclose(b["mu_soil"], a["mu_soil"], atol=1e-9)
+    assert set(b["grade_source"]) == {"log"} and set(b["resistance"]) == {"wheel power"}
+
+
+def test_one_short_drive_is_enough_to_run(tmp_path):
+    # a single drive of a few samples: no variogram to fit (the fallback) and no other drive to
+    # predict it from; the run still completes and says so
+    _prior(tmp_path, 0)
+    rows = {"drive_id": ["a"] * 6, "time_s": list(range(6)), "x": S.X0 + 1000 + 10.0 * np.arange(6),
+            "y": [S.Y0 - 1000.0] * 6, "ground_speed_mps": [5.0] * 6, "mr_coef": [0.03] * 6,
+            "rut_depth_m": [0.02] * 6}
+    p = _log(tmp_path, rows)
+    r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(p), "--out", str(tmp_path / "new"),
+                                 "--quiet"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads((tmp_path / "new/assimilation.json").read_text())
+    assert rep["variogram"]["fit"].startswith("fallback")
+    assert rep["counts"]["drives"] == 1
