@@ -34,6 +34,9 @@ CLASS_TEST_MAX_SEGMENTS = 40
 #: kept while each step predicts the held-out drives better by ACROSS_CLASSES_GAIN or more (the
 #: variogram of one patch rises to the largest lag, so its fit often sits at the bound)
 LENGTH_FRACTIONS = (0.5, 0.25, 0.125, 0.0625)
+#: most drives held out, one at a time, to choose the model and its length scale (evenly chosen;
+#: the chosen model's scores are then of every drive)
+SELECT_DRIVES = 8
 #: the spatial models: one kriging per soil class, or one over every class
 MODES = ("class", "pooled")
 #: how much better (relative leave-one-drive-out score) the model over every class must predict
@@ -206,15 +209,19 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
     x0, y0, x1, y1 = grid.bounds
     fit = dict(max_lag=float(np.hypot(x1 - x0, y1 - y0)) / 3.0, min_lag=max(segment_m, max(grid.res)), range_m=range_m)
     xy = (use["x"].to_numpy(), use["y"].to_numpy(), use["offset_mean"].to_numpy(), use["offset_sd"].to_numpy() ** 2)
+    all_drives = list(dict.fromkeys(segs["drive"]))
+    pick = (None if len(all_drives) <= SELECT_DRIVES else
+            [all_drives[i] for i in np.unique(np.linspace(0, len(all_drives) - 1, SELECT_DRIVES).astype(int))])
     models = {}
     for mode in MODES:
         segs["unit"] = segs["uscs"].astype(np.int64) if mode == "class" else ALL_SOIL
         vg_m = fit_variogram(*xy, segs.loc[use.index, "unit"].to_numpy(), **fit)
-        tried = [spatial_model(vg_m, segs, mu_t, z_t)]
+        tried = [spatial_model(vg_m, segs, mu_t, z_t, pick)]
         # shorter while each step predicts the held-out drives better by ACROSS_CLASSES_GAIN or more
         for f in (LENGTH_FRACTIONS if range_m is None else ()):
             nxt = spatial_model(replace(vg_m, len_scale=f * vg_m.len_scale,
-                                        fit=f"{vg_m.fit}, length scale x {f} by leave-one-drive-out"), segs, mu_t, z_t)
+                                        fit=f"{vg_m.fit}, length scale x {f} by leave-one-drive-out"), segs, mu_t, z_t,
+                                pick)
             tried.append(nxt)
             a, b = tried[-2]["lodo"]["pooled"]["score"], nxt["lodo"]["pooled"]["score"]
             if a is None or b is None or not b < (1.0 - ACROSS_CLASSES_GAIN) * a:
@@ -231,6 +238,11 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
                         and score["pooled"] < (1.0 - ACROSS_CLASSES_GAIN) * score["class"]) else "class"
     chosen = models[mode]
     segs["unit"] = segs["uscs"].astype(np.int64) if mode == "class" else ALL_SOIL
+    if pick is not None:                  # the choice was scored on a subset: every drive for the report
+        tried_lengths = chosen["lodo"].get("length_scales_tried")
+        chosen = spatial_model(chosen["variogram"], segs, mu_t, z_t)
+        chosen["lodo"]["length_scales_tried"] = tried_lengths
+        chosen["lodo"]["chosen_on_drives"] = pick
     for k, v in chosen["columns"].items():
         segs[k] = v
     vg, kriging, departs, lodo = chosen["variogram"], chosen["kriging"], chosen["departs"], chosen["lodo"]
@@ -248,16 +260,17 @@ def _better(a: dict, b: dict) -> bool:
     return sa is not None and sb is not None and sa < (1.0 - ACROSS_CLASSES_GAIN) * sb
 
 
-def spatial_model(vg: Variogram, segs: pd.DataFrame, mu_t, z_t) -> dict:
+def spatial_model(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, drives=None) -> dict:
     """The kriging of the segments' offsets by ``segs["unit"]`` (a class, or :data:`ALL_SOIL`),
-    the structure test, the corrected and kriged columns and the leave-one-drive-out scores."""
+    the structure test, the corrected and kriged columns and the leave-one-drive-out scores
+    (``drives``: of those drives only)."""
     departs = structure_test(segs)
     still = frozenset(c for c, t in departs.items() if not t["departs"])
     kriging = krige_classes(vg, segs, still)
     km, ksd = predict_offsets(kriging, vg, segs)
     cols = {"corr_offset_mean": km, "corr_offset_sd": ksd, "corrected_mu_soil": _expected(mu_t, km, ksd),
             "corrected_rut_depth_m": _expected(z_t, km, ksd)}
-    lodo, lodo_cols = leave_one_drive_out(vg, segs, mu_t, z_t, still)
+    lodo, lodo_cols = leave_one_drive_out(vg, segs, mu_t, z_t, still, drives)
     return {"variogram": vg, "kriging": kriging, "departs": departs, "lodo": lodo, "columns": {**cols, **lodo_cols}}
 
 
@@ -336,7 +349,8 @@ def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list
     return out
 
 
-def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=frozenset()) -> tuple[dict, dict]:
+def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=frozenset(),
+                        only=None) -> tuple[dict, dict]:
     """Each drive's segments predicted from the other drives (the same variogram; the posterior
     predictive mean over the kriged offset's distribution, :func:`_expected`): the prior's and
     the corrected RMSE of mu_soil and rut depth against the observed segment means, per drive and
@@ -344,7 +358,7 @@ def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=froz
     lodo_mu = np.full(len(segs), np.nan)
     lodo_z = np.full(len(segs), np.nan)
     lodo_off = np.full(len(segs), np.nan)
-    drives = list(dict.fromkeys(segs["drive"]))
+    drives = list(dict.fromkeys(segs["drive"])) if only is None else list(only)
     per = []
 
     def held_out(d):
@@ -367,6 +381,7 @@ def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=froz
         lodo_z[held] = _expected(z_t[:, idx], m, sd)
     cols = {"lodo_offset": lodo_off, "lodo_mu_soil": lodo_mu, "lodo_rut_depth_m": lodo_z}
     segs = segs.assign(**cols)
+    segs = segs[segs["drive"].isin(drives)]            # the held-out drives' segments
 
     def rmse(a, b):
         return float(np.sqrt(np.mean((a - b) ** 2))) if len(a) else None
