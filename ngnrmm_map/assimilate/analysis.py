@@ -112,18 +112,6 @@ def _interp_offsets(table, offset):
     return table[j, s] * (1 - f) + table[j + 1, s] * f
 
 
-def _expected(table, mean, sd):
-    """The posterior predictive mean of a (offsets, segments) ``table``: its average over each
-    segment's offset distribution N(``mean``, ``sd``^2) on the grid (the RMSE-optimal prediction
-    where the response to moisture is steep or not monotonic; ``sd`` 0: the value at ``mean``)."""
-    sd = np.maximum(np.asarray(sd, float), 1e-9)
-    w = np.exp(-0.5 * ((OFFSETS[:, None] - mean[None, :]) / sd[None, :]) ** 2)
-    narrow = w.sum(axis=0) < 1.0 + 1e-12          # sd below the grid step: interpolate
-    w /= np.maximum(w.sum(axis=0), 1e-300)
-    out = (w * np.where(np.isfinite(table), table, 0.0)).sum(axis=0)
-    return np.where(narrow, _interp_offsets(table, mean), out)
-
-
 def krige_classes(vg: Variogram, segs: pd.DataFrame, still=frozenset()) -> dict:
     """A :class:`~.spatial.ClassKriging` per class code from the segments that enter the kriging
     (the classes ``still`` keep mean 0: their data show no correction)."""
@@ -268,8 +256,8 @@ def spatial_model(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, drives=None) -> 
     still = frozenset(c for c, t in departs.items() if not t["departs"])
     kriging = krige_classes(vg, segs, still)
     km, ksd = predict_offsets(kriging, vg, segs)
-    cols = {"corr_offset_mean": km, "corr_offset_sd": ksd, "corrected_mu_soil": _expected(mu_t, km, ksd),
-            "corrected_rut_depth_m": _expected(z_t, km, ksd)}
+    cols = {"corr_offset_mean": km, "corr_offset_sd": ksd, "corrected_mu_soil": _interp_offsets(mu_t, km),
+            "corrected_rut_depth_m": _interp_offsets(z_t, km)}
     lodo, lodo_cols = leave_one_drive_out(vg, segs, mu_t, z_t, still, drives)
     return {"variogram": vg, "kriging": kriging, "departs": departs, "lodo": lodo, "columns": {**cols, **lodo_cols}}
 
@@ -351,8 +339,8 @@ def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list
 
 def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=frozenset(),
                         only=None) -> tuple[dict, dict]:
-    """Each drive's segments predicted from the other drives (the same variogram; the posterior
-    predictive mean over the kriged offset's distribution, :func:`_expected`): the prior's and
+    """Each drive's segments predicted from the other drives (the same variogram; the model at
+    the kriged offset, as the prior's prediction is the model at offset 0): the prior's and
     the corrected RMSE of mu_soil and rut depth against the observed segment means, per drive and
     pooled; the per-segment predictions go into ``segs`` (``lodo_*``)."""
     lodo_mu = np.full(len(segs), np.nan)
@@ -367,18 +355,18 @@ def leave_one_drive_out(vg: Variogram, segs: pd.DataFrame, mu_t, z_t, still=froz
         others = segs[segs["unit"].isin(segs.loc[held, "unit"].unique())].copy()
         others["in_kriging"] = others["in_kriging"] & (others["drive"] != d)
         kr = krige_classes(vg, others, still)
-        m, sd = predict_offsets(kr, vg, segs[held])
-        return held, m, sd
+        m, _ = predict_offsets(kr, vg, segs[held])
+        return held, m
 
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(THREADS) as ex:           # GSTools' solves release the GIL in LAPACK
         results = list(ex.map(held_out, drives))
-    for held, m, sd in results:
+    for held, m in results:
         lodo_off[held] = m
         idx = np.flatnonzero(held)
-        lodo_mu[held] = _expected(mu_t[:, idx], m, sd)
-        lodo_z[held] = _expected(z_t[:, idx], m, sd)
+        lodo_mu[held] = _interp_offsets(mu_t[:, idx], m)
+        lodo_z[held] = _interp_offsets(z_t[:, idx], m)
     cols = {"lodo_offset": lodo_off, "lodo_mu_soil": lodo_mu, "lodo_rut_depth_m": lodo_z}
     segs = segs.assign(**cols)
     segs = segs[segs["drive"].isin(drives)]            # the held-out drives' segments
