@@ -227,6 +227,20 @@ def test_new_folder_is_a_complete_run_that_config_reproduces(tmp_path):
             with rasterio.open(new / name) as ds:
                 assert ds.tags()["run_id"] == m["run_id"], name
     assert {"drives.gpkg", "assimilation.json", "config.yaml", "correction_moisture_pct_mean.tif"} <= set(m["outputs"])
+    # the correction rasters open styled in QGIS: a pseudocolour renderer over the values written
+    import xml.etree.ElementTree as ET
+
+    for name in ("correction_moisture_pct_mean", "correction_moisture_pct_sd"):
+        r_ = ET.parse(new / f"{name}.qml").getroot().find("pipe/rasterrenderer")
+        assert r_ is not None and r_.get("type") == "singlebandpseudocolor"
+        with rasterio.open(new / f"{name}.tif") as ds:
+            a = ds.read(1, masked=True)
+            assert ds.tags(1)["units"] == "%" and ds.descriptions[0]
+        lo, hi = float(r_.get("classificationMin")), float(r_.get("classificationMax"))
+        if name.endswith("mean"):            # diverging about no change: drier below 0, wetter above
+            assert lo == -hi and hi > 0
+        else:                                # from 0 to beyond the typical sd
+            assert lo == 0.0 and hi >= float(np.ma.median(a))
     assert str(tmp_path / "new") in m["run"]["config_file"]
     r = CliRunner().invoke(cli, ["run", str(new / "config.yaml"), "--out", str(tmp_path / "again"), "--quiet"])
     assert r.exit_code == 0, r.output
