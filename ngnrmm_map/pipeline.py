@@ -197,6 +197,12 @@ def run_with(run: ResolvedRun, settings: RunSettings) -> dict:
 
         unc = (run.config.uncertainty or UncertaintySpec()).settings(s.samples, s.seed)
     if not model_spec(run.model.name).stochastic:
+        if settings.samples is not None:
+            from .errors import ConfigError
+
+            raise ConfigError(f"--samples: the {run.model.name} model draws no Monte Carlo samples (a stochastic map "
+                              "is of the simple_terramechanics model); drop --samples or use --model "
+                              "simple_terramechanics")
         unc = None
     with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_MB * 2**20):
         return _run_pipeline(run, s, unc)

@@ -25,7 +25,7 @@ from .common import fail as _fail
 @click.option("--group", help="fit one group of a table with a test_set or group column")
 @click.option("--bootstrap", "n_boot", type=click.IntRange(0, 100000), default=2000, show_default=True,
               help="bootstrap resamples over runs (0: none)")
-@click.option("--seed", type=int, default=0, show_default=True, help="bootstrap seed")
+@click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True, help="bootstrap seed")
 @click.option("--shear-ring", type=click.Choice(["grouser", "rubber"]), default="grouser", show_default=True,
               help="grouser ring -> soil-soil (c_ss...), rubber ring -> rubber-soil (c_rs...)")
 @click.option("--uscs", help="USCS class of the tested soil (for --db-rows)")

@@ -16,11 +16,11 @@ from .common import fail as _fail
 @click.option("--json", "json_out", required=True, type=click.Path(dir_okay=False), help="results JSON")
 @click.option("--db-rows", "db_rows", type=click.Path(dir_okay=False),
               help="write soil-database rows (the database's schema), one per group, to this CSV")
-@click.option("--weight-n", "weight_N", type=click.FloatRange(min=0, min_open=True),
-              help="override the vehicle weight W [N]")
-@click.option("--n-axles", type=click.IntRange(min=1), help="override the number of axles N")
-@click.option("--wheel-radius", type=click.FloatRange(min=0, min_open=True), help="override the wheel radius R [m]")
-@click.option("--wheel-width", type=click.FloatRange(min=0, min_open=True), help="override the tire width b [m]")
+@click.option("--weight-n", "weight_N", type=click.FloatRange(100.0, 1e7),
+              help="override the vehicle weight W [N] (100 N-10 MN)")
+@click.option("--n-axles", type=click.IntRange(1, 12), help="override the number of axles N")
+@click.option("--wheel-radius", type=click.FloatRange(0.05, 3.0), help="override the wheel radius R [m] (0.05-3)")
+@click.option("--wheel-width", type=click.FloatRange(0.01, 2.0), help="override the tire width b [m] (0.01-2)")
 @click.option("--tire-deflection", type=click.FloatRange(min=0), help="override the tire deflection [m]")
 @click.option("--mu-vehicle", type=click.FloatRange(min=0),
               help="vehicle (powertrain) resistance for coast-down rows (default: pavement rows, column, config)")
@@ -28,7 +28,7 @@ from .common import fail as _fail
               show_default=True, help="contact length at the mean rut depth or at each sample's")
 @click.option("--samples", "n_samples", type=click.IntRange(100, 10_000_000), default=20000, show_default=True,
               help="draws per test set when propagating summary statistics")
-@click.option("--seed", type=int, default=0, show_default=True, help="seed of those draws")
+@click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True, help="seed of those draws")
 @click.option("--group", help="analyse only this test_set / group")
 @click.option("--assumption", type=click.Choice(["correlated", "constant", "measured"]), default="correlated",
               show_default=True, help="rut-depth assumption of the database rows")

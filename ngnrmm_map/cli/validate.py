@@ -13,7 +13,8 @@ from .common import fail
 @click.option("--json", "json_out", required=True, type=click.Path(dir_okay=False), help="result JSON")
 @click.option("--report", "report_dir", required=True, type=click.Path(file_okay=False), help="report folder")
 @click.option("--folds", default=5, show_default=True, type=click.IntRange(2, 50), help="cross-validation folds")
-@click.option("--seed", default=0, show_default=True, type=int, help="seed of the folds, permutations and bootstrap")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
+              help="seed of the folds, permutations and bootstrap")
 @click.option("--permutations", default=199, show_default=True, type=click.IntRange(19, 10000),
               help="resamples of each significance test (permutations)")
 @click.option("--bootstrap", default=50, show_default=True, type=click.IntRange(0, 2000), help="bootstrap refits for CIs")

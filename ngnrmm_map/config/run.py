@@ -128,7 +128,8 @@ class Outputs(_Strict):
 
 
 class TileCorrelation(_Strict):
-    length_m: float = Field(gt=0, description="side of the square tiles that share one draw [m]")
+    length_m: float = Field(gt=0, le=1e7, description="side of the square tiles that share one draw [m] (at most "
+                                                      "10,000 km: larger than any theatre)")
 
 
 class UncertaintySpec(_Strict):

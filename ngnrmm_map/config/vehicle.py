@@ -23,9 +23,17 @@ class Wheel(_Strict):
     lug_fraction: float = Field(0.3, ge=0, le=1, description="fraction of the contact shearing soil on soil (lugs)")
     section_height_m: Optional[float] = Field(None, gt=0, description="tire section height h [m]")
 
+    @model_validator(mode="after")
+    def _deflection_below_radius(self):
+        if self.tire_deflection_m >= self.radius_m:
+            raise ValueError(f"tire_deflection_m ({self.tire_deflection_m:g} m) must be below radius_m "
+                             f"({self.radius_m:g} m): a tire cannot deflect by its radius")
+        return self
+
 
 class Powertrain(_Strict):
-    engine_power_kW: float = Field(gt=0, description="net engine power [kW]")
+    engine_power_kW: float = Field(gt=0, le=10000, description="net engine power [kW] (at most 10 MW: a "
+                                                               "land vehicle's engine)")
     drivetrain_efficiency: float = Field(0.8, gt=0, le=1, description="engine-to-wheel efficiency eta [-]")
 
 
@@ -164,6 +172,13 @@ class VehicleConfig(_Strict):
                 ci["track"] = ct
             data["cone_index"] = ci
         return data
+
+    @model_validator(mode="after")
+    def _speeds_in_order(self):
+        if self.min_speed_kph >= self.max_speed_kph:
+            raise ValueError(f"min_speed_kph ({self.min_speed_kph:g}) must be below max_speed_kph "
+                             f"({self.max_speed_kph:g}): no speed would be GO")
+        return self
 
     @model_validator(mode="after")
     def _gear_section(self):

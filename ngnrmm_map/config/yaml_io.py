@@ -53,6 +53,24 @@ def _check_yaml_graph(root):
         size(root, 0)
 
 
+def _check_duplicate_keys(node):
+    """Refuse a mapping that gives a key twice (YAML keeps the last silently)."""
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, yaml.MappingNode):
+            seen: dict = {}
+            for k, v in n.value:
+                if isinstance(k, yaml.ScalarNode):
+                    if k.value in seen:
+                        raise _TooBig(f"the key '{k.value}' is given twice (lines {seen[k.value] + 1} and "
+                                      f"{k.start_mark.line + 1}); YAML would keep the last without a word")
+                    seen[k.value] = k.start_mark.line
+                stack.append(v)
+        elif isinstance(n, yaml.SequenceNode):
+            stack.extend(n.value)
+
+
 def read_yaml(path) -> dict:
     """A YAML mapping from a configuration file, read safely.
 
@@ -84,6 +102,8 @@ def read_yaml(path) -> dict:
     try:
         root = loader.get_single_node()
         _check_yaml_graph(root)
+        if root is not None:
+            _check_duplicate_keys(root)
         data = loader.construct_document(root) if root is not None else None
     except _TooBig as exc:
         raise ConfigError(f"{p}: refused: {exc}") from None

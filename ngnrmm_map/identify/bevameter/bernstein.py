@@ -202,6 +202,9 @@ def fitted_range(z, p, pmax_kPa=None, failure: str = "cut", p_bound_kPa=None) ->
     p = np.asarray(p, dtype=float)
     mask = pressure_range_mask(p, pmax_kPa)
     idx = np.flatnonzero(mask)
+    if pmax_kPa is not None and idx.size < MIN_POINTS:
+        raise FitError(f"--pmax {pmax_kPa:g} kPa keeps {idx.size} point(s) of a loading curve (its first pressure "
+                       f"is {p[0]:.4g} kPa); a fit needs at least {MIN_POINTS}: raise --pmax", column="pressure_kPa")
     bound = None if p_bound_kPa is None else np.asarray(p_bound_kPa, dtype=float)[idx]
     fail = detect_failure(z[idx], p[idx], bound)
     fail["mode"] = failure

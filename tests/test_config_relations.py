@@ -1,0 +1,84 @@
+"""Configurations and options that were accepted and wrong, or ended in a traceback: duplicate YAML
+keys, vehicle values against each other and against physical bounds, options with no effect for
+the chosen model, and command-line numbers outside their range. Each exits 2 naming the key or
+option and the problem (docs/reliability.md, "Values against each other")."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from ngnrmm_map.cli.main import cli
+from ngnrmm_map.config import load_vehicle, read_yaml
+from ngnrmm_map.errors import ConfigError
+
+from conftest import REPO, make_theatre
+
+VEHICLE = yaml.safe_load((REPO / "configs/vehicles/light_utility_4x4.yaml").read_text())
+
+
+def _vehicle(tmp_path, **changes):
+    v = yaml.safe_load(yaml.safe_dump(VEHICLE))
+    for path, value in changes.items():
+        d = v
+        *head, last = path.split("__")
+        for k in head:
+            d = d[k]
+        d[last] = value
+    p = tmp_path / "v.yaml"
+    p.write_text(yaml.safe_dump(v))
+    return p
+
+
+def test_a_key_given_twice_is_refused_with_both_lines(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("name: a\nvehicle: light_utility_4x4\nchunks: 64\nvehicle: hmmwv_m1097\n")
+    with pytest.raises(ConfigError, match=r"c\.yaml.*'vehicle' is given twice \(lines 2 and 4\)"):
+        read_yaml(p)
+    p.write_text("name: a\nmodel:\n  pass_number: 1\n  pass_number: 2\n")
+    with pytest.raises(ConfigError, match=r"'pass_number' is given twice"):
+        read_yaml(p)
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"wheel__tire_deflection_m": 0.4}, r"tire_deflection_m \(0.4 m\) must be below radius_m"),
+    ({"min_speed_kph": 90.0}, r"min_speed_kph \(90\) must be below max_speed_kph"),
+    ({"powertrain__engine_power_kW": 1e308}, r"engine_power_kW"),
+])
+def test_vehicle_values_against_each_other_and_their_bounds(tmp_path, changes, message):
+    with pytest.raises(ConfigError, match=message):
+        load_vehicle(_vehicle(tmp_path, **changes))
+
+
+def test_a_tile_longer_than_any_theatre_is_refused(tmp_path):
+    cfg = make_theatre(tmp_path / "t", overrides={"uncertainty": {"samples": 2, "correlation": {"length_m": 1e308}}})
+    r = CliRunner().invoke(cli, ["run", str(cfg), "--quiet"])
+    assert r.exit_code == 2 and "length_m" in r.output and "Traceback" not in r.output
+
+
+def test_samples_for_a_model_that_draws_none_is_refused(tmp_path):
+    cfg = make_theatre(tmp_path / "t")
+    r = CliRunner().invoke(cli, ["run", str(cfg), "--model", "cone_index", "--samples", "5", "--quiet"])
+    assert r.exit_code == 2 and "cone_index model draws no Monte Carlo samples" in r.output
+    assert not (tmp_path / "t" / "out").exists()
+
+
+@pytest.mark.parametrize("args, option", [
+    (["validate", "{runs}", "--json", "{tmp}/v.json", "--report", "{tmp}/r", "--seed", "-1"], "--seed"),
+    (["identify", "{runs}", "--json", "{tmp}/i.json", "--wheel-radius", "1e-9"], "--wheel-radius"),
+    (["identify", "{runs}", "--json", "{tmp}/i.json", "--weight-n", "1e308"], "--weight-n"),
+    (["fit-bevameter", "{plates}", "--json", "{tmp}/f.json", "--seed", "-3"], "--seed"),
+])
+def test_command_line_numbers_outside_their_range(tmp_path, args, option):
+    where = {"runs": REPO / "examples/identify/vehicle_runs.csv", "plates": REPO / "examples/identify/plates.csv",
+             "tmp": tmp_path}
+    r = CliRunner().invoke(cli, [a.format(**where) for a in args])
+    assert r.exit_code == 2 and f"Invalid value for '{option}'" in r.output and "Traceback" not in r.output
+
+
+def test_a_pmax_below_every_pressure_names_the_option(tmp_path):
+    r = CliRunner().invoke(cli, ["fit-bevameter", str(REPO / "examples/identify/plates.csv"), "--json",
+                                 str(tmp_path / "f.json"), "--pmax", "1e-9"])
+    assert r.exit_code == 2
+    assert "--pmax 1e-09 kPa keeps" in r.output and "raise --pmax" in r.output
