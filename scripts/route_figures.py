@@ -2,8 +2,9 @@
 
 Runs ``configs/sample.yaml`` (or ``--config``) through the CLI for each vehicle (default
 ``light_utility_4x4`` and ``tracked_m113``) into ``OUT/<vehicle>``, then per vehicle
-``ngnrmm-map route`` from A to B and from B to A (``OUT/<vehicle>/route_ab.gpkg``,
-``route_ba.gpkg``) and ``ngnrmm-map travel-time`` from A (``OUT/<vehicle>/tt_from_a.tif``), and
+``ngnrmm-map route`` from A to B and from B to A (``OUT/<vehicle>-route_ab.gpkg``,
+``OUT/<vehicle>-route_ba.gpkg``: beside the run folder, which holds one run's files only) and
+``ngnrmm-map travel-time`` from A (``OUT/<vehicle>-tt_from_a.tif``), and
 draws the figure (``--figure``): per vehicle, the travel-time raster as isochrones every
 ``--step-min`` minutes over a hillshade of the DEM with the vehicle's NOGO cells tinted, and the
 two routes. Writes ``OUT/routes.md`` (the table of docs/routes.md, "Sample theatre") and
@@ -73,9 +74,14 @@ def run_vehicle(config: Path, out: Path, vehicle: str, a, b, quiet, skip_runs=Fa
 
 def _commands(cfg, d, a, b, quiet):
     sh(["run", cfg, "--out", d, "--overwrite", "--quiet", "--no-quicklook", "--no-intermediates"], quiet)
-    sh(["route", d, "--from", xy(a), "--to", xy(b), "--out", d / "route_ab.gpkg", "--overwrite"], quiet)
-    sh(["route", d, "--from", xy(b), "--to", xy(a), "--out", d / "route_ba.gpkg", "--overwrite"], quiet)
-    sh(["travel-time", d, "--from", xy(a), "--out", d / "tt_from_a.tif", "--overwrite"], quiet)
+    sh(["route", d, "--from", xy(a), "--to", xy(b), "--out", beside(d, "route_ab.gpkg"), "--overwrite"], quiet)
+    sh(["route", d, "--from", xy(b), "--to", xy(a), "--out", beside(d, "route_ba.gpkg"), "--overwrite"], quiet)
+    sh(["travel-time", d, "--from", xy(a), "--out", beside(d, "tt_from_a.tif"), "--overwrite"], quiet)
+
+
+def beside(d: Path, name: str) -> Path:
+    """A route's or a raster's file beside the run folder ``d`` (``<folder>-<name>``)."""
+    return d.parent / f"{d.name}-{name}"
 
 
 def _read_results(d: Path, vehicle: str) -> dict:
@@ -86,12 +92,12 @@ def _read_results(d: Path, vehicle: str) -> dict:
     res["go_fraction"] = m["summary"]["go_fraction"]
     res["mean_smg_go_kph"] = m["summary"]["speed_made_good_kph"]["mean_go"]
     for k in ("ab", "ba"):
-        g = gpd.read_file(d / f"route_{k}.gpkg")
+        g = gpd.read_file(beside(d, f"route_{k}.gpkg"))
         row = g.iloc[0]
         res[k] = {"travel_time_s": float(row["travel_time_s"]), "length_m": float(row["length_m"]),
                   "mean_speed_kph": float(row["mean_speed_kph"]),
                   "xy": np.asarray(row.geometry.coords).tolist()}
-    with rasterio.open(d / "tt_from_a.tif") as ds:
+    with rasterio.open(beside(d, "tt_from_a.tif")) as ds:
         tt = ds.read(1).astype(float)
         tt[tt == ds.nodata] = np.nan
     res["reachable_fraction"] = float(np.isfinite(tt).mean())
@@ -134,7 +140,7 @@ def figure(out: Path, results: list, a, b, step_min: float, path: Path):
         d = Path(r["folder"])
         with rasterio.open(d / "go_nogo.tif") as ds:
             go = ds.read(1)
-        with rasterio.open(d / "tt_from_a.tif") as ds:
+        with rasterio.open(beside(d, "tt_from_a.tif")) as ds:
             tt = ds.read(1).astype(float)
             tt[tt == ds.nodata] = np.nan
         ax.imshow(hs, cmap="gray", extent=ext, vmin=0, vmax=1, interpolation="bilinear")

@@ -251,6 +251,10 @@ def test_new_folder_is_a_complete_run_that_config_reproduces(tmp_path):
     r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "logs.csv"),
                                  "--out", str(tmp_path / "prior" / "sub")])
     assert r.exit_code == 2 and "prior run" in r.output
+    # nor inside another run folder (here: the new one)
+    r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "logs.csv"),
+                                 "--out", str(new / "again")])
+    assert r.exit_code == 2 and "inside the run folder" in r.output
 
 
 def test_logs_outside_the_grid_only_exit_2(tmp_path):

@@ -496,3 +496,24 @@ def test_a_chunk_finishing_after_a_failure_does_not_write_into_a_closed_output(t
     w[(slice(0, 2), slice(0, 2))] = np.zeros((2, 2))       # no exception, nothing written
     with rasterio.open(path) as back:
         assert (back.read(1) == 7).all()
+
+
+def test_a_file_named_as_an_output_that_no_manifest_lists_is_never_replaced(prev, tmp_path):
+    # the user's own p_go.tif (this run's previous manifest lists no p_go.tif) and a hand-made
+    # quicklook.png in a folder with no manifest: --overwrite stops, naming them, and keeps them
+    cfg, f, old = prev
+    mine = b"my own file"
+    (f / "p_go.tif").write_bytes(mine)
+    manifest_before = (f / "manifest.json").read_bytes()
+    r = run_cli("run", cfg, "--out", f, "--overwrite", "--quiet")
+    assert r.exit_code == 2 and "p_go.tif" in r.output and "no manifest of this folder lists" in r.output, r.output
+    assert (f / "p_go.tif").read_bytes() == mine and (f / "manifest.json").read_bytes() == manifest_before
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (plain / "quicklook.png").write_bytes(mine)
+    r = run_cli("run", cfg, "--out", plain, "--overwrite", "--quiet")
+    assert r.exit_code == 2 and "quicklook.png" in r.output
+    assert (plain / "quicklook.png").read_bytes() == mine and not (plain / "manifest.json").exists()
+    # once the user's file is gone, the run replaces its own files as before
+    (f / "p_go.tif").unlink()
+    assert run_cli("run", cfg, "--out", f, "--overwrite", "--quiet").exit_code == 0

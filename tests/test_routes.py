@@ -283,3 +283,17 @@ def test_travel_time_raster_matches_the_route_and_marks_unreachable(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.gpkg", "run", "tt.tif"]
     r = invoke("travel-time", run, "--from", pt(a), "--out", tt)
     assert r.exit_code == 2 and "--overwrite" in r.output
+
+
+def test_outputs_inside_a_run_folder_are_refused_and_its_files_kept(error_run, tmp_path):
+    # a run folder holds one run's files only: a route or raster over its manifest or its maps, or
+    # into a folder below it, would be lost or stale at the next --overwrite run
+    before = {p.name: p.read_bytes() for p in error_run.iterdir() if p.is_file()}
+    a, b = pt(centre(2, 2)), pt(centre(5, 5))
+    for out in (error_run / "manifest.json", error_run / "route.gpkg", error_run / "sub" / "r.gpkg"):
+        r = invoke("route", error_run, "--from", a, "--to", b, "--out", out, "--overwrite")
+        assert r.exit_code == 2 and "is inside the run folder" in r.output, r.output
+    r = invoke("travel-time", error_run, "--from", a, "--out", error_run / "go_nogo.tif", "--overwrite")
+    assert r.exit_code == 2 and "is inside the run folder" in r.output
+    assert {p.name: p.read_bytes() for p in error_run.iterdir() if p.is_file()} == before
+    assert not (error_run / "sub").exists()

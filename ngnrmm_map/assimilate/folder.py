@@ -76,11 +76,17 @@ def prior_run(run_dir: Path, model_config=None):
 
 
 def _check_out(run_dir: Path, out: Path):
+    from ..io.folder import run_folder_holding
+
     r, o = Path(os.path.abspath(run_dir)).resolve(), Path(os.path.abspath(out))
     o = o.resolve() if o.exists() else o.parent.resolve() / o.name
     if o == r or r in o.parents:
         raise OutputError(f"output folder '{out}' is the prior run '{run_dir}' or inside it; the prior run is "
                           "never changed: choose a folder of its own")
+    held = run_folder_holding(o.parent)
+    if held is not None:
+        raise OutputError(f"output folder '{out}' is inside the run folder '{held}' (it holds a manifest.json); a "
+                          "run folder holds one run's files only: choose a folder beside it")
 
 
 def log_vehicle(run, name):

@@ -97,6 +97,25 @@ def read_manifest(folder: Path) -> dict | None:
     return m if isinstance(m, dict) else None
 
 
+def run_folder_holding(path: Path) -> Path | None:
+    """The run folder (a folder with a ``manifest.json``) that ``path`` is in or is, else None."""
+    p = Path(os.path.abspath(Path(path).expanduser()))
+    for anc in (p, *p.parents):
+        if anc.is_dir() and (anc / MANIFEST).is_file():
+            return anc
+    return None
+
+
+def unlisted_outputs(folder: Path, known: Iterable[str]) -> list[str]:
+    """Files in ``folder`` named as an output of this kind (``known``) that its manifest does not
+    list (all of them when it has none): not this project's to replace."""
+    m = read_manifest(folder)
+    listed = set(m.get("outputs", [])) if m and isinstance(m.get("outputs"), list) else set()
+    listed |= {MANIFEST}
+    present = set(os.listdir(folder))
+    return sorted((set(known) & present) - listed)
+
+
 def project_files(folder: Path, known: Iterable[str]) -> set[str]:
     """Names in ``folder`` that this project wrote: the manifest's outputs, else ``known`` names."""
     m = read_manifest(folder)
@@ -190,10 +209,6 @@ class ResultFolder:
         if not self.path.exists():
             return
         ours = project_files(self.path, self.known)
-        earlier = sorted(n for n in ours if not n.startswith(_LEGACY_TMP))
-        if earlier and not self.overwrite:
-            raise OutputExistsError(f"output folder '{self.path}' already holds {', '.join(earlier)}; "
-                                    "pass --overwrite to replace them")
         replaced = ours | self.known
         for p in self.inputs:
             if p.resolve().parent == self.path.resolve() and p.name in replaced:
@@ -201,6 +216,17 @@ class ResultFolder:
                                   f"{self.what}'s outputs; choose another output folder")
             if p.exists() and p.resolve() == self.path.resolve():
                 raise OutputError(f"output folder '{self.path}' is an input of the {self.what}")
+        # a file named as an output that no manifest lists is the user's: never replaced
+        strangers = unlisted_outputs(self.path, self.known)
+        if strangers:
+            raise OutputError(f"output folder '{self.path}' holds {', '.join(strangers)}, which carr"
+                              f"{'ies' if len(strangers) == 1 else 'y'} the name of an output but no manifest of "
+                              "this folder lists (a file of your own?); --overwrite replaces only what a manifest "
+                              "lists: move or rename it, or choose another output folder")
+        earlier = sorted(n for n in ours if not n.startswith(_LEGACY_TMP))
+        if earlier and not self.overwrite:
+            raise OutputExistsError(f"output folder '{self.path}' already holds {', '.join(earlier)}; "
+                                    "pass --overwrite to replace them")
 
     # ---------------------------------------------------------------- lock
     def _lock(self):

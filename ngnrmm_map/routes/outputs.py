@@ -18,6 +18,7 @@ import rasterio
 
 from ..atomic import FILE_MODE, check_output
 from ..errors import NgnrmmError, OutputError
+from ..io.folder import run_folder_holding
 from ..io.verify import verify_geotiff, writing
 from ..io.writers import OutputSpec, describe_band, to_cog
 from .search import least_time, moves_for, time_to_float32, trace
@@ -40,6 +41,10 @@ def _tmp_beside(out: Path, suffix: str) -> Path:
 
 def _prepare(out, overwrite: bool, inputs) -> Path:
     out = Path(os.path.abspath(Path(out).expanduser()))
+    held = run_folder_holding(out.parent)
+    if held is not None:
+        raise OutputError(f"output '{out}' is inside the run folder '{held}' (it holds a manifest.json); a run "
+                          "folder holds one run's files only: write the route or raster beside it")
     check_output(out, overwrite, inputs)
     if out.exists() and out.is_dir():
         raise OutputError(f"output '{out}' is a folder; give a file name")
