@@ -127,6 +127,11 @@ TABLE_RANGES = (
 
 BY_LAYER = {r.layer: r for r in STATE_RANGES if r.layer}
 
+#: Elevations of the DEM (checked on every chunk's window, ``ngnrmm_map.slope``)
+ELEVATION = Range("elevation_m", -12000.0, 9000.0, "m", "dem",
+                  "from the deepest ocean trench (-11 km) to above Everest (8.85 km): beyond is a unit slip "
+                  "or a nodata value the file does not tag (-3.4e38, -32768, 1e30)")
+
 #: Texture and Atterberg limits, from which a soil's USCS class is derived when it is not given
 #: (:mod:`ngnrmm_map.soil.classify`): table columns and ``inputs.uscs.from_texture`` layers. Kept
 #: apart from :data:`BY_COLUMN`: they are checked only where a class is derived from them.

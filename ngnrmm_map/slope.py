@@ -5,7 +5,9 @@ from __future__ import annotations
 import dask.array as da
 import numpy as np
 
+from .errors import InputError
 from .grid import Grid
+from .ranges import ELEVATION
 from .terrain import WarpedRasterSource
 
 def _horn_differences(dem_block, xres, yres):
@@ -44,12 +46,26 @@ def horn_gradient(dem_block, xres, yres):
     return out
 
 
+def _checked_elevations(z, src, r0, c0):
+    """The DEM window ``z`` (rows from ``r0``, columns from ``c0``); InputError naming the file,
+    the count and the first cell where an elevation is infinite or outside :data:`ELEVATION`
+    (NaN is nodata)."""
+    bad = np.isinf(z) | ELEVATION.outside(z)
+    if bad.any():
+        i, j = (int(v[0]) for v in np.nonzero(bad))
+        raise InputError(f"{int(bad.sum())} elevation(s) outside {ELEVATION.text()} in the window from row {r0}, "
+                         f"col {c0} (first {float(z[i, j]):g} m at row {r0 + i}, col {c0 + j}): {ELEVATION.reason}; "
+                         "tag the nodata value (gdal_edit.py -a_nodata VALUE) or fix the units",
+                         path=src.path, layer="dem")
+    return z
+
+
 def _with_halo(src, grid: Grid, r0, r1, c0, c1):
     """The DEM window rows r0:r1, columns c0:c1 with a one-cell halo read from disk (the grid's
-    edges repeat the nearest cell)."""
+    edges repeat the nearest cell), its elevations checked (:func:`_checked_elevations`)."""
     H, W = grid.shape
     R0, R1, C0, C1 = max(r0 - 1, 0), min(r1 + 1, H), max(c0 - 1, 0), min(c1 + 1, W)
-    z = src[R0:R1, C0:C1]
+    z = _checked_elevations(src[R0:R1, C0:C1], src, R0, C0)
     pad = ((1 - (r0 - R0), 1 - (R1 - r1)), (1 - (c0 - C0), 1 - (C1 - c1)))
     return np.pad(z, pad, mode="edge") if any(any(p) for p in pad) else z
 

@@ -45,6 +45,15 @@ def _open_checked(path, layer):
     if src.crs is None:
         src.close()
         raise InputError("has no CRS", path=path, layer=layer)
+    if src.count != 1:
+        n = src.count
+        src.close()
+        raise InputError(f"has {n} bands; an input layer is one band (band 1 would be read without a word): "
+                         "extract the band you mean, e.g. gdal_translate -b 2 IN.tif OUT.tif", path=path, layer=layer)
+    if np.dtype(src.dtypes[0]).kind == "c":
+        kind = src.dtypes[0]
+        src.close()
+        raise InputError(f"holds complex numbers ({kind}); an input layer holds real values", path=path, layer=layer)
     return src
 
 
@@ -138,8 +147,19 @@ class WarpedRasterSource:
         except RasterioIOError as exc:
             raise InputError(f"read failed ({exc})", path=self.path, layer=self.layer) from None
         if self.categorical:
+            self._check_whole(np.ma.compressed(a))
             return np.ma.filled(a.astype(np.int64), -1).astype(np.int32)
         return np.ma.filled(a.astype(np.float32), np.nan)
+
+    def _check_whole(self, values):
+        """A class raster of floats must hold whole codes (10.5 would be read as class 10)."""
+        if np.dtype(self.src_dtype).kind != "f" or not values.size:
+            return
+        frac = np.isfinite(values) & (values != np.round(values))
+        if frac.any():
+            raise InputError(f"holds {int(frac.sum())} class code(s) that are not whole numbers (first "
+                             f"{float(values[frac][0]):g}); a class raster holds whole codes", path=self.path,
+                             layer=self.layer)
 
     def _read_aligned(self, r0, r1, c0, c1):
         """The window read directly from a source on the target grid's cells (no warping).
@@ -161,6 +181,8 @@ class WarpedRasterSource:
             raise InputError(f"read failed ({exc})", path=self.path, layer=self.layer) from None
         nodata = np.zeros(a.shape, bool) if self.src_nodata is None else \
             (np.isnan(a) if np.isnan(self.src_nodata) else a == self.src_nodata)
+        if self.categorical:
+            self._check_whole(a[~nodata])
         part = out[sr0 - ro - r0:sr1 - ro - r0, sc0 - co - c0:sc1 - co - c0]
         part[...] = a
         part[nodata] = -1 if self.categorical else np.nan
