@@ -82,3 +82,13 @@ def test_a_pmax_below_every_pressure_names_the_option(tmp_path):
                                  str(tmp_path / "f.json"), "--pmax", "1e-9"])
     assert r.exit_code == 2
     assert "--pmax 1e-09 kPa keeps" in r.output and "raise --pmax" in r.output
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("moisture_sd_pct", 1e308, "at most 100"),
+    ("density_sd_g_cm3", 5.0, "at most 1"),
+])
+def test_state_spreads_beyond_any_soils_are_refused(tmp_path, key, value, message):
+    cfg = make_theatre(tmp_path / "t", overrides={"uncertainty": {"samples": 2, key: value}})
+    r = CliRunner().invoke(cli, ["run", str(cfg), "--quiet"])
+    assert r.exit_code == 2 and f"uncertainty.{key}" in r.output and message in r.output, r.output

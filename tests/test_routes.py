@@ -297,3 +297,14 @@ def test_outputs_inside_a_run_folder_are_refused_and_its_files_kept(error_run, t
     assert r.exit_code == 2 and "is inside the run folder" in r.output
     assert {p.name: p.read_bytes() for p in error_run.iterdir() if p.is_file()} == before
     assert not (error_run / "sub").exists()
+
+
+@pytest.mark.parametrize("bad", [1e30, np.inf])
+def test_a_speed_no_vehicle_reaches_is_refused_naming_the_raster(tmp_path, bad):
+    bands = uniform(20, 20)
+    bands[3, 7, 9] = bad
+    run = make_run(tmp_path / "run", bands)
+    r = invoke("route", run, "--from", pt(centre(2, 2)), "--to", pt(centre(15, 15)), "--out", tmp_path / "r.gpkg")
+    assert r.exit_code == 2, r.output
+    assert "speed_by_heading_kph.tif" in r.output and "above 500 km/h" in r.output and "band 4, row 7, col 9" in r.output
+    assert not (tmp_path / "r.gpkg").exists()

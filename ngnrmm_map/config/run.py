@@ -138,10 +138,10 @@ class UncertaintySpec(_Strict):
     samples: int = Field(100, ge=1, le=100000, description="Monte Carlo samples per cell")
     seed: int = Field(0, ge=0, lt=2**63, description="seed of the counter-based draws")
     database: bool = Field(True, description="draw ST parameters from each database row's mean and std")
-    moisture_sd_pct: Union[float, str] = Field(4.0, description="moisture standard deviation [%]: a number >= 0 "
-                                                                "or a raster path")
+    moisture_sd_pct: Union[float, str] = Field(4.0, description="moisture standard deviation [%]: a number in "
+                                                                "[0, 100] or a raster path")
     density_sd_g_cm3: Union[float, str] = Field(0.05, description="dry-density standard deviation [g/cm3]: a "
-                                                                  "number >= 0 or a raster path")
+                                                                  "number in [0, 1] or a raster path")
     moisture_draws: Optional[str] = Field(
         None, description="a NetCDF of each sample's moisture deviation [%] per soil class on a lattice "
                           "(written by assimilate: a conditional simulation); where it has a class, it replaces "
@@ -152,9 +152,15 @@ class UncertaintySpec(_Strict):
 
     @field_validator("moisture_sd_pct", "density_sd_g_cm3")
     @classmethod
-    def _non_negative(cls, v):
-        if isinstance(v, (int, float)) and not v >= 0:
-            raise ValueError("a standard deviation must be >= 0")
+    def _non_negative(cls, v, info):
+        if isinstance(v, (int, float)):
+            if not v >= 0:
+                raise ValueError("a standard deviation must be >= 0")
+            top = 100.0 if info.field_name == "moisture_sd_pct" else 1.0
+            if v > top:
+                raise ValueError(f"a standard deviation of {v:g} is beyond any soil's spread (at most {top:g}: "
+                                 + ("100 %-points of moisture" if top == 100.0 else "1 g/cm3 of dry density, "
+                                    "the whole physical range's width") + ")")
         return v
 
     def settings(self, samples=None, seed=None):

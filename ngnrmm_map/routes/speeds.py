@@ -139,8 +139,25 @@ def load_speeds(run: SpeedRaster) -> np.ndarray:
         for r0 in range(0, H, _READ_ROWS):
             h = min(_READ_ROWS, H - r0)
             block = ds.read(window=Window(0, r0, W, h), out_dtype=np.float32)
+            _check_speeds(block, run, r0)
             kph_block_to_ms(block, out[r0:r0 + h], np.float32(run.nodata))
     return out
+
+
+#: the fastest speed a mobility map can hold [km/h]: no ground vehicle crosses terrain faster
+MAX_SPEED_KPH = 500.0
+
+
+def _check_speeds(block, run: SpeedRaster, r0: int):
+    """InputError naming the raster and the first cell where a speed is not nodata and above
+    :data:`MAX_SPEED_KPH` or infinite (a route would be planned at that speed)."""
+    with np.errstate(invalid="ignore"):
+        bad = (block != np.float32(run.nodata)) & (np.isinf(block) | (block > MAX_SPEED_KPH))
+    if bad.any():
+        b, i, j = (int(v[0]) for v in np.nonzero(bad))
+        raise InputError(f"{int(bad.sum())} speed(s) above {MAX_SPEED_KPH:g} km/h (first {float(block[b, i, j]):g} "
+                         f"km/h in band {b + 1}, row {r0 + i}, col {j}): not a mobility map's speed; re-run the map",
+                         path=run.path, layer="speed_by_heading")
 
 
 def cell_centre(run: SpeedRaster, row: int, col: int) -> tuple[float, float]:
