@@ -39,7 +39,7 @@ from ._version import __version__
 from .config import load_run
 from .errors import InputError, OutputError
 from .grid import target_grid
-from .io.folder import ResultFolder, read_manifest
+from .io.folder import ResultFolder, check_schema, read_manifest
 from .io.styles import AGREEMENT_CLASSES
 from .io.verify import verify_geotiff_readable, verify_png, writing
 from .io.writers import FLOAT_NODATA, OutputSpec, open_stage, publish
@@ -90,6 +90,7 @@ def _read_run(folder: Path, which: str) -> dict:
     if manifest is None or not isinstance(manifest.get("run"), dict):
         raise InputError(f"run {which}'s manifest.json is not a run manifest (unreadable or incomplete)",
                          path=mpath, layer=which)
+    check_schema(manifest, folder)
     run_id = manifest.get("run_id")
     grid = None
     p_go = folder / "p_go.tif"

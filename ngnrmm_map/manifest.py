@@ -131,7 +131,10 @@ def manifest(run, grid, paths, chunks, specs, summary, timings, scheduler):
         inputs[layer] = {"path": p, "bytes": q.stat().st_size if q.exists() else None}
     inputs["vehicle"] = {"path": str(run.vehicle_path)}
     inputs["database"] = {"path": str(run.database_path)}
+    from .io.folder import MANIFEST_SCHEMA
+
     return {
+        "schema_version": MANIFEST_SCHEMA,
         "software": {"ngnrmm_map": __version__, "python": platform.python_version(),
                      "numpy": np.__version__, "dask": dask.__version__, "rasterio": rasterio.__version__,
                      "gdal": rasterio.__gdal_version__, "pyproj": pyproj.__version__, "pandas": ver("pandas")},

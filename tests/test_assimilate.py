@@ -242,6 +242,7 @@ def test_new_folder_is_a_complete_run_that_config_reproduces(tmp_path):
         else:                                # from 0 to beyond the typical sd
             assert lo == 0.0 and hi >= float(np.ma.median(a))
     assert str(tmp_path / "new") in m["run"]["config_file"]
+    assert m["schema_version"] == 1
     r = CliRunner().invoke(cli, ["run", str(new / "config.yaml"), "--out", str(tmp_path / "again"), "--quiet"])
     assert r.exit_code == 0, r.output
     for name in ("go_nogo.tif", "speed_made_good_kph.tif"):

@@ -308,3 +308,11 @@ def test_a_speed_no_vehicle_reaches_is_refused_naming_the_raster(tmp_path, bad):
     assert r.exit_code == 2, r.output
     assert "speed_by_heading_kph.tif" in r.output and "above 500 km/h" in r.output and "band 4, row 7, col 9" in r.output
     assert not (tmp_path / "r.gpkg").exists()
+
+
+def test_a_run_folder_of_another_manifest_schema_is_refused_naming_the_version(tmp_path):
+    run = make_run(tmp_path / "run", uniform(6, 6))
+    m = json.loads((run / "manifest.json").read_text())
+    (run / "manifest.json").write_text(json.dumps({**m, "schema_version": 99}))
+    r = invoke("route", run, "--from", pt(centre(1, 1)), "--to", pt(centre(4, 4)), "--out", tmp_path / "r.gpkg")
+    assert r.exit_code == 2 and "schema_version 99" in r.output and "schema_version 1" in r.output, r.output

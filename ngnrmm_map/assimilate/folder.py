@@ -31,7 +31,7 @@ import yaml
 
 from .. import codes
 from ..errors import ConfigError, InputError, OutputError
-from ..io.folder import new_run_id, read_manifest
+from ..io.folder import check_schema, new_run_id, read_manifest
 from ..io.writers import FLOAT_NODATA, OutputSpec, WindowWriter, blocksize, cast_for, convert, open_stage
 from ..moisture_draws import ALL_SOIL
 from .analysis import SIGNIFICANT_Z, SOIL_CODES, Analysis, analyse
@@ -69,6 +69,7 @@ def prior_run(run_dir: Path, model_config=None):
     if not m or "config" not in m or "run" not in m:
         raise InputError("is not a finished run folder (no manifest.json with the run's config); pass the output "
                          "folder of 'ngnrmm-map run'", path=run_dir, layer="RUN_DIR")
+    check_schema(m, run_dir)
     cfg = _validate(RunConfig, m["config"], Path(run_dir) / "manifest.json")
     cfg_file = Path(m["run"]["config_file"])
     mc = m["run"].get("model_config")

@@ -35,7 +35,7 @@ import uuid
 from collections.abc import Iterable
 from pathlib import Path
 
-from ..errors import OutputError, OutputExistsError, OutputLockedError
+from ..errors import InputError, OutputError, OutputExistsError, OutputLockedError
 
 log = logging.getLogger(__name__)
 
@@ -95,6 +95,20 @@ def read_manifest(folder: Path) -> dict | None:
     except (OSError, ValueError):
         return None
     return m if isinstance(m, dict) else None
+
+
+#: the version of a run folder's ``manifest.json`` this software writes and reads; a manifest
+#: without ``schema_version`` is of version 1 (written before the key)
+MANIFEST_SCHEMA = 1
+
+
+def check_schema(manifest: dict, folder, what: str = "a run folder") -> None:
+    """InputError when ``manifest`` (of ``folder``) is of a schema version this software does not read."""
+    v = manifest.get("schema_version", 1)
+    if v != MANIFEST_SCHEMA:
+        raise InputError(f"its manifest.json has schema_version {v!r}; this version of ngnrmm-map reads "
+                         f"{what} of schema_version {MANIFEST_SCHEMA}: re-run it with this version, or use the "
+                         "version that wrote it", path=folder)
 
 
 def run_folder_holding(path: Path) -> Path | None:

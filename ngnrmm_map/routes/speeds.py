@@ -18,7 +18,7 @@ from rasterio.windows import Window
 
 from ..errors import GridError, InputError
 from ..grid import Grid
-from ..io.folder import read_manifest
+from ..io.folder import check_schema, read_manifest
 from .search import N_HEADINGS, kph_block_to_ms
 
 SPEED_FILE = "speed_by_heading_kph.tif"
@@ -60,6 +60,7 @@ def open_run(run_dir) -> SpeedRaster:
     m = read_manifest(run_dir)
     if m is None or not isinstance(m.get("run_id"), str):
         raise InputError("has no readable manifest.json with a run_id; is it a run folder?", path=run_dir)
+    check_schema(m, run_dir)
     path = run_dir / SPEED_FILE
     if not path.exists():
         raise InputError(f"the run has no {SPEED_FILE} (the direction-dependent speeds); "
