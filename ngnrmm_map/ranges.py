@@ -91,6 +91,12 @@ TABLE_RANGES = (
     Range("tire_deflection_m", 0.0, None, "m", reason="0 for a rigid wheel; it must also be less than the "
           "wheel radius (checked per row)"),
     Range("n_axles", 1.0, None, "", integer=True, reason="a count of axles"),
+    Range("vehicle_weight_N", 100.0, 1e7, "N", reason="from a single-wheel rig's carriage (tens of kg) to 1000 t; "
+          "beyond is a unit slip"),
+    Range("rut_depth_m", 0.0, 3.0, "m", reason="a rut is shallower than the wheel is high (the largest tires "
+          "are about 2 m in radius); it must also be less than the row's wheel radius (checked per row)"),
+    Range("mr_coef", 0.0, 2.0, "", reason="motion resistance over vehicle weight: a vehicle that needs twice its "
+          "weight to roll does not move; beyond is a value in percent or a typing slip"),
     Range("moisture_sd_pct", 0.0, 100.0, "%", reason="a standard deviation of gravimetric moisture: >= 0; "
           "100 % catches a variance or a value in per mille"),
     Range("density_sd_g_cm3", 0.0, 1.0, "g/cm3", reason="a standard deviation of dry density: >= 0; 1 g/cm3 is "

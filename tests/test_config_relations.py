@@ -92,3 +92,17 @@ def test_state_spreads_beyond_any_soils_are_refused(tmp_path, key, value, messag
     cfg = make_theatre(tmp_path / "t", overrides={"uncertainty": {"samples": 2, key: value}})
     r = CliRunner().invoke(cli, ["run", str(cfg), "--quiet"])
     assert r.exit_code == 2 and f"uncertainty.{key}" in r.output and message in r.output, r.output
+
+
+@pytest.mark.parametrize("rut, mr, message", [
+    (0.5, 0.05, "is at least the wheel radius"),
+    (1e306, 0.05, "outside the physical range"),
+    (0.05, 1e306, "outside the physical range"),
+])
+def test_identify_refuses_ruts_and_resistances_no_wheel_makes(tmp_path, rut, mr, message):
+    p = tmp_path / "runs.csv"
+    p.write_text("run,rut_depth_m,mr_coef\na,0.05,0.05\nb,%r,%r\n" % (rut, mr))
+    r = CliRunner().invoke(cli, ["identify", str(p), "--json", str(tmp_path / "i.json"), "--vehicle",
+                                 "light_utility_4x4"])
+    assert r.exit_code == 2 and message in r.output and "Traceback" not in r.output, r.output
+    assert not (tmp_path / "i.json").exists()

@@ -132,7 +132,7 @@ def test_identify_errors():
         identify_frame(df.drop(columns=["rut_depth_m"]), vehicle="light_utility_4x4", source="runs.csv")
     with pytest.raises(FitError, match="no motion resistance"):
         identify_frame(df.drop(columns=["mr_coef"]), vehicle="light_utility_4x4")
-    with pytest.raises(FitError, match="must be > 0"):
+    with pytest.raises(FitError, match=r"column 'mr_coef'.*outside the physical range \[0, 2\] at row 2"):
         identify_frame(df.assign(mr_coef=[0.05, -0.01]), vehicle="light_utility_4x4")
     coast = pd.DataFrame({"run": [1], "rut_depth_m": [0.05], "coast_initial_speed_mps": [8.0],
                           "coast_distance_m": [60.0]})

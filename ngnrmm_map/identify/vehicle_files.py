@@ -182,6 +182,13 @@ def identify_frame(df: pd.DataFrame, *, source=None, vehicle=None, gear_override
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             raise FitError(f"rut depth must be > 0 m (data row {i + 1})", path=source, column="rut_depth_m")
+        radius = np.broadcast_to(np.asarray(gear.radius_m, dtype=float), z_all.shape)
+        bad = soil & (z_all >= radius)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise FitError(f"rut depth {z_all[i]:g} m at data row {i + 1} is at least the wheel radius "
+                           f"({radius[i]:g} m): a wheel cannot sink by its radius; check the units (mm?)",
+                           path=source, column="rut_depth_m")
         bad = soil & ~(mu_all > 0)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
