@@ -43,6 +43,10 @@ from .table_io import (_all_or_none, _at, _blank, _class_codes, _columns, _has, 
 
 SOIL_PARAM_COLUMNS = ("soil_n", "soil_kc_kN_m_n1", "soil_kphi_kN_m_n2", "soil_c_kPa", "soil_phi_deg", "soil_K_m")
 WHEEL_COLUMNS = ("wheel_radius_m", "wheel_width_m", "load_N")
+#: the explicit running gear's columns, which a row naming a 'vehicle' must leave empty
+GEAR_OVERRIDES = ("wheel_radius_m", "wheel_width_m", "load_N", "tire_deflection_m", "n_axles", "grouser_height_m",
+                  "lug_fraction", "track_width_m", "track_length_m", "n_road_wheels", "road_wheel_radius_m",
+                  "track_thickness_m")
 #: a track row (``running_gear`` = ``track``): ``load_N`` is the load per track
 TRACK_COLUMNS = ("track_width_m", "track_length_m", "load_N")
 PREDICTED_COLUMNS = ("sinkage_m", "motion_resistance_coef", "traction_coef", "dp_coef", "drawbar_pull_N",
@@ -142,6 +146,13 @@ def prepare_rows(df: pd.DataFrame, db: SoilDatabase | None = None, vehicles_dir=
         has_vehicle = ~_blank(df["vehicle"])
     else:
         has_vehicle = np.zeros(n, bool)
+    # a row names its gear once: a vehicle's own gear would silently win over explicit columns
+    both = [c for c in GEAR_OVERRIDES if c in df.columns and (has_vehicle & ~_blank(df[c])).any()]
+    if both:
+        rows = has_vehicle & ~_blank(df[both[0]])
+        raise InputError(f"{_at(rows)}: names a 'vehicle' and gives '{both[0]}' too: the vehicle's own running gear "
+                         f"would be used and {', '.join(repr(c) for c in both)} ignored; leave one of them empty",
+                         path=source, layer=both[0])
     track_rows = np.zeros(n, bool)
     if "running_gear" in df.columns:
         kind = df["running_gear"].astype(str).str.strip().str.lower().to_numpy()

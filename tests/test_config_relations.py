@@ -106,3 +106,14 @@ def test_identify_refuses_ruts_and_resistances_no_wheel_makes(tmp_path, rut, mr,
                                  "light_utility_4x4"])
     assert r.exit_code == 2 and message in r.output and "Traceback" not in r.output, r.output
     assert not (tmp_path / "i.json").exists()
+
+
+def test_a_predict_row_naming_a_vehicle_and_a_wheel_is_refused(tmp_path):
+    p = tmp_path / "c.csv"
+    p.write_text("uscs,moisture_pct,dry_density_g_cm3,vehicle,wheel_radius_m,wheel_width_m,load_N\n"
+                 "CL,20,1.4,light_utility_4x4,,,\n"
+                 "CL,20,1.4,light_utility_4x4,0.5,0.3,3000\n")
+    r = CliRunner().invoke(cli, ["predict", str(p), "--out", str(tmp_path / "o.csv")])
+    assert r.exit_code == 2, r.output
+    assert "row 2: names a 'vehicle' and gives 'wheel_radius_m' too" in r.output and "'load_N'" in r.output
+    assert not (tmp_path / "o.csv").exists()

@@ -82,7 +82,8 @@ def test_predict_track_rows_and_the_m113_by_name(tmp_path):
         "track_thickness_m": [0.04, 0.04, np.nan, np.nan],
         "vehicle": ["", "", "tracked_m113", "tracked_m113"],
         "soil_n": 1.1, "soil_kc_kN_m_n1": 0.99, "soil_kphi_kN_m_n2": 1528.43, "soil_c_kPa": 1.04,
-        "soil_phi_deg": 28.0, "soil_K_m": 0.025, "lug_fraction": 0.3, "slip": 0.2, "slope_pct": [0, 10, 0, 10]})
+        "soil_phi_deg": 28.0, "soil_K_m": 0.025, "lug_fraction": [0.3, 0.3, np.nan, np.nan], "slip": 0.2,
+        "slope_pct": [0, 10, 0, 10]})
     for model in ("uniform_pressure", "road_wheels"):
         res = predict_frame(rows, options=ModelOptions(track_model=model))
         # explicit rows (no powertrain: a single track) and the named M113 share soil and gear
