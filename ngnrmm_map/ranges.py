@@ -95,6 +95,10 @@ TABLE_RANGES = (
           "beyond is a unit slip"),
     Range("rut_depth_m", 0.0, 3.0, "m", reason="a rut is shallower than the wheel is high (the largest tires "
           "are about 2 m in radius); it must also be less than the row's wheel radius (checked per row)"),
+    Range("coast_initial_speed_mps", 0.0, 100.0, "m/s", lo_open=True, reason="a coast-down starts moving; "
+          "100 m/s (360 km/h) catches a speed in km/h"),
+    Range("coast_distance_m", 0.0, 1e5, "m", lo_open=True, reason="a coast-down rolls some distance; 100 km "
+          "catches a value in mm"),
     Range("mr_coef", 0.0, 2.0, "", reason="motion resistance over vehicle weight: a vehicle that needs twice its "
           "weight to roll does not move; beyond is a value in percent or a typing slip"),
     Range("moisture_sd_pct", 0.0, 100.0, "%", reason="a standard deviation of gravimetric moisture: >= 0; "

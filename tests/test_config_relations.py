@@ -117,3 +117,12 @@ def test_a_predict_row_naming_a_vehicle_and_a_wheel_is_refused(tmp_path):
     assert r.exit_code == 2, r.output
     assert "row 2: names a 'vehicle' and gives 'wheel_radius_m' too" in r.output and "'load_N'" in r.output
     assert not (tmp_path / "o.csv").exists()
+
+
+def test_a_negative_coast_down_distance_names_its_own_column(tmp_path):
+    p = tmp_path / "runs.csv"
+    p.write_text("run,rut_depth_m,coast_initial_speed_mps,coast_distance_m\na,0.05,8,60\nb,0.05,8,-5\n")
+    r = CliRunner().invoke(cli, ["identify", str(p), "--json", str(tmp_path / "i.json"), "--vehicle",
+                                 "light_utility_4x4"])
+    assert r.exit_code == 2, r.output
+    assert "column 'coast_distance_m'" in r.output and "row 2" in r.output and "mr_coef" not in r.output

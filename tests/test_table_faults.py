@@ -97,6 +97,8 @@ BAD_AND_EDGE = {
     "vehicle_weight_N": ([50, 1.1e7], [100, 1e7]),
     "rut_depth_m": ([-0.1, 3.1], [0, 3]),
     "mr_coef": ([-0.1, 2.1], [0, 2]),
+    "coast_initial_speed_mps": ([0, -1, 101], [0.1, 100]),
+    "coast_distance_m": ([0, -5, 1.1e5], [0.1, 1e5]),
     "moisture_sd_pct": ([-1, 101], [0, 100]),
     "density_sd_g_cm3": ([-0.01, 1.1], [0, 1]),
     "track_width_m": ([0, 5.1], [1e-3, 5]),
