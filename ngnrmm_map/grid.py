@@ -12,6 +12,7 @@ import logging
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import rasterio
 from affine import Affine
 from rasterio.crs import CRS
@@ -177,6 +178,20 @@ class Grid:
                         f"more than {100 * limit:g} %: slopes would be off by up to {100 * slope_err:.1f} %")
             raise GridError(f"the target grid CRS ({self.crs.to_string()}) distorts distances: its scale "
                             f"error {what}. {hint}")
+
+
+def to_grid_crs(x, y, crs, grid_crs):
+    """Coordinates ``x``, ``y`` (arrays) given in ``crs`` (a ``--crs`` option: EPSG:4326 is lon, lat)
+    in ``grid_crs``; GridError naming the option when ``crs`` is unknown."""
+    from pyproj import CRS as PyCRS, Transformer
+    from pyproj.exceptions import CRSError
+
+    try:
+        src = PyCRS.from_user_input(crs)
+    except CRSError as exc:
+        raise GridError(f"--crs: unknown CRS '{crs}' ({exc})") from None
+    tx, ty = Transformer.from_crs(src, PyCRS.from_wkt(grid_crs.to_wkt()), always_xy=True).transform(x, y)
+    return np.asarray(tx, float), np.asarray(ty, float)
 
 
 def utm_crs(lon: float, lat: float) -> CRS:

@@ -340,16 +340,14 @@ def stochastic_run(workdir: Path, chunks: int, threads: int, side: int = 2048, s
     return out
 
 
-def assimilation_run(work: Path, prior: Path, n_samples: int = 100_000, drives: int = 20, seed: int = 0) -> dict:
-    """``assimilate`` of ``n_samples`` log samples onto the finished default run ``prior``: wall
-    time, its peak RSS above the process's before, per cell. The logs: ``drives`` straight drives
-    across the theatre, a sample every 10 m, whose rut depth and motion resistance are ``predict``
-    at the theatre's state plus a wet patch (+5 %-points within an eighth of the side of the
-    centre), with the noise of the tests (rut depth 5 % + 5 mm, mu_soil 0.01)."""
+def bench_logs(work: Path, n_samples: int = 100_000, drives: int = 20, seed: int = 0) -> Path:
+    """The assimilation's logs (``work/bench_logs.csv``): ``drives`` straight drives across the
+    theatre, a sample every 10 m, whose rut depth and motion resistance are ``predict`` at the
+    theatre's state plus a wet patch (+5 %-points within an eighth of the side of the centre), with
+    the noise of the tests (rut depth 5 % + 5 mm, mu_soil 0.01)."""
     import pandas as pd
     import rasterio
 
-    from ngnrmm_map.assimilate import assimilate
     from ngnrmm_map.codes import DEFAULT_USCS_CODES
     from ngnrmm_map.soil.database import SoilDatabase
     from ngnrmm_map.table import predict_frame
@@ -387,15 +385,23 @@ def assimilation_run(work: Path, prior: Path, n_samples: int = 100_000, drives: 
     pd.DataFrame({"drive_id": np.array(ids)[soil], "time_s": np.concatenate([np.arange(per) * 2.0] * drives)[soil],
                   "x": x[soil], "y": y[soil], "ground_speed_mps": 5.0, "mr_coef": mu + rng.normal(0, 0.01, n),
                   "rut_depth_m": z + rng.normal(0, 1, n) * (0.05 * z + 0.005)}).to_csv(logs, index=False)
-    del state, df, p
+    return logs
+
+
+def assimilation_run(work: Path, prior: Path, logs: Path) -> dict:
+    """``assimilate`` of the ``logs`` onto the finished default run ``prior``: wall time, and its
+    peak RSS above the process's before, per cell."""
     import psutil
+
+    from ngnrmm_map.assimilate import assimilate
+
     base = psutil.Process().memory_info().rss
     with RssSampler() as m:
         t0 = time.perf_counter()
         man = assimilate(prior, [logs], work / "assimilated", overwrite=True, progress=False)
         wall = time.perf_counter() - t0
     cells = man["grid"]["width"] * man["grid"]["height"]
-    return {"assimilate_s": round(wall, 2), "assimilate_log_samples": int(n),
+    return {"assimilate_s": round(wall, 2), "assimilate_log_samples": man["assimilation"]["counts"]["samples_read"],
             "assimilate_samples_used": man["assimilation"]["counts"]["samples_used"],
             "assimilate_peak_rss_mb": round(m.peak / 2**20, 1),
             "assimilate_rss_above_start_bytes_per_cell": round((m.peak - base) / cells, 2),
@@ -469,8 +475,9 @@ def main(argv=None):
             if not a.no_assimilate:
                 # interleaved: assimilate, then the default run again, three times; medians
                 rounds, defaults = [], [res["by_heading_s"]]
+                logs = bench_logs(work)
                 for k in range(3):
-                    rounds.append(assimilation_run(work, work / "run_heading"))
+                    rounds.append(assimilation_run(work, work / "run_heading", logs))
                     t = time.perf_counter()
                     run_pipeline(run_heading, out_dir=work / "run_heading", overwrite=True, progress=False)
                     defaults.append(round(time.perf_counter() - t, 2))

@@ -4,7 +4,7 @@ leave-one-drive-out scores. No output is written here (:mod:`.folder` writes the
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -177,16 +177,13 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
     counts["drives"] = int(segs["drive"].nunique())
     cells = SampleCells(st.cls, st.moisture, st.density, st.temperature, st.layer_depth, seg)
 
-    z_t, mu_t, go_t = forward.predict(cells, OFFSETS)
-    chi2 = misfit(z_t, mu_t, segs)
-    mean, sd, best, cmin = offset_posterior(chi2)
+    z_t, mu_t = forward.predict(cells, OFFSETS)
+    mean, sd, _, cmin = offset_posterior(misfit(z_t, mu_t, segs))
     j0 = int(np.argmin(np.abs(OFFSETS)))
     segs["prior_mu_soil"], segs["prior_rut_depth_m"] = mu_t[j0], z_t[j0]
-    segs["prior_go_fraction"] = go_t[j0]
     segs["residual_mu_soil"] = segs["mu_soil"] - segs["prior_mu_soil"]
     segs["residual_rut_depth_m"] = segs["rut_depth_m"] - segs["prior_rut_depth_m"]
-    segs["prior_chi2"] = chi2[j0]
-    segs["offset_mean"], segs["offset_sd"], segs["offset_best"], segs["chi2_min"] = mean, sd, best, cmin
+    segs["offset_mean"], segs["offset_sd"], segs["chi2_min"] = mean, sd, cmin
     for k, v in identify_segments(segs, running_gear).items():
         segs[k] = v
 
@@ -204,26 +201,22 @@ def analyse(samples: Samples, grid, layers: dict, polygons, forward: Forward, ru
     for mode in MODES:
         segs["unit"] = segs["uscs"].astype(np.int64) if mode == "class" else ALL_SOIL
         vg_m = fit_variogram(*xy, segs.loc[use.index, "unit"].to_numpy(), **fit)
-        tried = [spatial_model(vg_m, segs, mu_t, z_t, pick)]
-        # shorter while each step predicts the held-out drives better by ACROSS_CLASSES_GAIN or more
+        best = spatial_model(vg_m, segs, mu_t, z_t, pick)
+        tried = {round(vg_m.len_scale, 1): best["lodo"]["pooled"]["score"]}
+        # shorter while each halving predicts the held-out drives better by ACROSS_CLASSES_GAIN or more
         for f in (LENGTH_FRACTIONS if range_m is None else ()):
             nxt = spatial_model(replace(vg_m, len_scale=f * vg_m.len_scale,
                                         fit=f"{vg_m.fit}, length scale x {f} by leave-one-drive-out"), segs, mu_t, z_t,
                                 pick)
-            tried.append(nxt)
-            a, b = tried[-2]["lodo"]["pooled"]["score"], nxt["lodo"]["pooled"]["score"]
-            if a is None or b is None or not b < (1.0 - ACROSS_CLASSES_GAIN) * a:
+            tried[round(nxt["variogram"].len_scale, 1)] = nxt["lodo"]["pooled"]["score"]
+            if not _better(nxt, best):
                 break
-        best = len(tried) - 1 if len(tried) > 1 and _better(tried[-1], tried[-2]) else max(len(tried) - 2, 0)
-        scores = [t["lodo"]["pooled"]["score"] for t in tried]
-        models[mode] = tried[best]
-        models[mode]["lodo"]["length_scales_tried"] = {round(t["variogram"].len_scale, 1): v
-                                                       for t, v in zip(tried, scores)}
+            best = nxt
+        best["lodo"]["length_scales_tried"] = tried
+        models[mode] = best
     score = {m: models[m]["lodo"]["pooled"]["score"] for m in MODES}
-    # a correction crosses the classes' boundaries only when the data say so: the pooled model
-    # predicts the held-out drives better by at least ACROSS_CLASSES_GAIN
-    mode = "pooled" if (score["pooled"] is not None and score["class"] is not None
-                        and score["pooled"] < (1.0 - ACROSS_CLASSES_GAIN) * score["class"]) else "class"
+    # a correction crosses the classes' boundaries only when the data say so
+    mode = "pooled" if _better(models["pooled"], models["class"]) else "class"
     chosen = models[mode]
     segs["unit"] = segs["uscs"].astype(np.int64) if mode == "class" else ALL_SOIL
     if pick is not None:                  # the choice was scored on a subset: every drive for the report
@@ -281,8 +274,7 @@ def structure_test(segs: pd.DataFrame) -> dict:
 
 
 def _sub(st: MapState, keep) -> MapState:
-    return MapState(*(getattr(st, k)[keep] for k in ("row", "col", "cls", "polygon", "moisture", "density",
-                                                     "temperature", "layer_depth", "elevation")))
+    return MapState(*(getattr(st, f.name)[keep] for f in fields(MapState)))
 
 
 def class_test(forward: Forward, cells: SampleCells, segs: pd.DataFrame) -> list:

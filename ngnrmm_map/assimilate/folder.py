@@ -31,10 +31,12 @@ import yaml
 
 from .. import codes
 from ..errors import ConfigError, InputError, OutputError
-from ..io.folder import check_schema, new_run_id, read_manifest
+from ..identify.vehicle_sensor import RunningGear
+from ..io.folder import check_schema, new_run_id, read_manifest, run_folder_holding
+from ..io.outputs import tags as output_tags
 from ..io.writers import FLOAT_NODATA, OutputSpec, WindowWriter, blocksize, cast_for, convert, open_stage
 from ..moisture_draws import ALL_SOIL
-from .analysis import SIGNIFICANT_Z, SOIL_CODES, Analysis, analyse
+from .analysis import SIGNIFICANT_Z, SOIL_CODES, Analysis, analyse, locate
 from .logs import read_logs, to_grid_crs
 from .spatial import Lattice
 
@@ -51,16 +53,12 @@ CORRECTED = OutputSpec("moisture_pct_corrected.tif", "moisture_corrected", "floa
 POSTERIOR_SD = OutputSpec("moisture_sd_pct_posterior.tif", "moisture_sd_posterior", "float32", FLOAT_NODATA,
                           "moisture standard deviation left by the logs (input of this run's samples)", "%",
                           "AVERAGE", overviews=False)
-#: the corrected moisture takes the offset where it is significant only (the prior stands elsewhere)
-APPLY_SIGNIFICANT_ONLY = True
 #: each sample's moisture deviation of the kriged classes (a conditional simulation)
 DRAWS_FILE = "moisture_draws_pct.nc"
-ASSIMILATION_FILES = ("config.yaml", "drives.gpkg", "assimilation.json", "assimilation.png",
-                      "correction_moisture_pct_mean.qml", "correction_moisture_pct_sd.qml")
 
 
 # --------------------------------------------------------------------------- the prior run
-def prior_run(run_dir: Path, model_config=None):
+def prior_run(run_dir: Path):
     """The finished run of ``run_dir`` as a :class:`~ngnrmm_map.config.ResolvedRun` (from its manifest)."""
     from ..config.loading import _validate
     from ..config.run import ResolvedRun, RunConfig
@@ -77,8 +75,6 @@ def prior_run(run_dir: Path, model_config=None):
 
 
 def _check_out(run_dir: Path, out: Path):
-    from ..io.folder import run_folder_holding
-
     r, o = Path(os.path.abspath(run_dir)).resolve(), Path(os.path.abspath(out))
     o = o.resolve() if o.exists() else o.parent.resolve() / o.name
     if o == r or r in o.parents:
@@ -131,19 +127,20 @@ class CorrectionField:
         x, y = t.c + jj * t.a, t.f + ii * t.e
         mean = np.zeros(cls.shape)
         var = np.full(cls.shape, self.sill)
+        soil_cls = np.isin(cls, SOIL_CODES)
         for c, (fm, fv) in self.fields.items():
-            sel = np.isin(cls, SOIL_CODES) if c == ALL_SOIL else cls == c
+            sel = soil_cls if c == ALL_SOIL else cls == c
             if sel.any():
                 mean[sel] = self.lattice.interpolate(fm, x[sel], y[sel])
                 var[sel] = self.lattice.interpolate(fv, x[sel], y[sel])
-        soil = np.isin(cls, SOIL_CODES) & np.isfinite(w)
+        soil = soil_cls & np.isfinite(w)
         sd = np.sqrt(np.maximum(var, 0.0))
         out = np.full((4,) + cls.shape, np.nan, np.float32)
         out[0] = np.where(soil, mean, np.nan)
         out[1] = np.where(soil, sd, np.nan)
+        # the map changes where the correction is significant; the prior stands elsewhere
         sig = soil & (np.abs(mean) >= SIGNIFICANT_Z * np.maximum(sd, 1e-12))
-        applied = np.where(sig, mean, 0.0) if APPLY_SIGNIFICANT_ONLY else mean
-        out[2] = np.where(np.isfinite(w), np.where(soil, np.maximum(w + applied, 0.0), w), np.nan)
+        out[2] = np.where(np.isfinite(w), np.where(sig, np.maximum(w + mean, 0.0), w), np.nan)
         if self.prior_sd is not None:
             frac = np.clip(var / self.sill, 0.0, 1.0) if self.sill > 0 else np.ones(cls.shape)
             p = self.prior_sd if sd_prior is None else sd_prior
@@ -156,9 +153,10 @@ class CorrectionField:
         return out
 
 
-def write_rasters(field: CorrectionField, layers, grid, chunks, folder: Path, run_id: str, tags: dict,
+def write_rasters(field: CorrectionField, layers, grid, chunks, folder: Path, run_id: str, tags,
                   sd_layer=None) -> list[str]:
-    """The correction rasters and the corrected inputs as COGs in ``folder``; returns their names."""
+    """The correction rasters and the corrected inputs as COGs in ``folder``; returns their names.
+    ``tags(spec)`` gives a raster's GDAL metadata."""
     import dask
     import dask.array as da
 
@@ -175,7 +173,7 @@ def write_rasters(field: CorrectionField, layers, grid, chunks, folder: Path, ru
     bs = blocksize(chunks)
     try:
         for spec in specs:
-            ds = open_stage(folder, spec, grid, bs, {**tags, "units": spec.units, "run_id": run_id})
+            ds = open_stage(folder, spec, grid, bs, {**tags(spec), "run_id": run_id})
             datasets.append(ds)
             targets.append(WindowWriter(ds, lock, cast_for(spec)))
         with dask.config.set(scheduler="threads"), np.errstate(all="ignore"):
@@ -211,6 +209,9 @@ def new_config(run, manifest: dict, samples, seed, posterior_sd: bool, with_draw
     c["name"] = f"{c['name']}-assimilated"
     if samples is not None or c.get("uncertainty") is not None:
         u = dict(c.get("uncertainty") or {})
+        for key in ("moisture_sd_pct", "density_sd_g_cm3", "moisture_draws"):
+            if isinstance(u.get(key), str):               # a raster of the prior run's: its absolute path
+                u[key] = str(run.resolve(u[key]))
         if samples is not None:
             u["samples"] = int(samples)
         if seed is not None:
@@ -311,9 +312,7 @@ def _json(o):
 
 def qml_correction(spec: OutputSpec, field: CorrectionField, run_id: str) -> str:
     """A QGIS style: diverging (drier blue, wetter brown) for the mean, sequential for the sd."""
-    from xml.sax.saxutils import quoteattr
-
-    from ..io.styles import _qgis
+    from ..io.styles import qml_ramp
 
     top = float(max(np.sqrt(field.sill) * 2, 1.0))
     if spec is MEAN:
@@ -322,16 +321,7 @@ def qml_correction(spec: OutputSpec, field: CorrectionField, run_id: str) -> str
     else:
         stops = [(0.0, "#ffffcc", "0 %"), (top / 2, "#fd8d3c", f"{top / 2:.1f} %"), (top, "#800026", f"{top:.1f} %")]
         lo = 0.0
-    items = "".join(f'            <item value="{v:.6g}" color="{c}" alpha="255" label={quoteattr(lab)}/>\n'
-                    for v, c, lab in stops)
-    xml = _qgis(f'    <rasterrenderer type="singlebandpseudocolor" band="1" opacity="1" alphaBand="-1" '
-                f'classificationMin="{lo:.6g}" classificationMax="{top:.6g}" nodataColor="">\n'
-                "      <rasterTransparency/>\n"
-                f'      <rastershader>\n        <colorrampshader colorRampType="INTERPOLATED" '
-                f'classificationMode="1" clip="0" minimumValue="{lo:.6g}" maximumValue="{top:.6g}">\n'
-                f"{items}        </colorrampshader>\n      </rastershader>\n"
-                "    </rasterrenderer>\n")
-    return xml.replace("\n", f"\n<!-- run_id: {run_id} -->\n", 1)
+    return qml_ramp(stops, lo, top).replace("\n", f"\n<!-- run_id: {run_id} -->\n", 1)
 
 
 SEGMENT_COLUMNS = (
@@ -374,6 +364,7 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
     from ..config.run import UncertaintySpec
     from ..grid import target_grid
     from ..inputs import build_inputs
+    from ..models import model_spec
     from ..models.gear import Gear
     from ..models.terms import compile_terms, for_map
     from ..pipeline import RunSettings, run_with
@@ -386,8 +377,6 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
         raise InputError("not found or not a folder", path=run_dir, layer="RUN_DIR")
     run, prior_manifest = prior_run(run_dir)
     _check_out(run_dir, out)
-    from ..models import model_spec
-
     if "sinkage_m" not in (n for n, _ in model_spec(run.model.name).outputs):
         raise ConfigError(f"run '{run_dir}' uses the {run.model.name} model; assimilate inverts the Simple "
                           "Terramechanics cell (its sinkage and motion resistance): assimilate a "
@@ -409,11 +398,7 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
     options, _ = for_map(run.model)
     db = SoilDatabase.from_csv(run.database_path)
     fwd = Forward(db, Gear.from_vehicle(veh, run.model.track_model), options, compile_terms(options.extensions))
-    from ..identify.vehicle_sensor import RunningGear
-
     samples_ = to_grid_crs(read_logs(logs, float(veh.weight_N)), crs, grid.crs)
-    from .analysis import locate
-
     rows, cols, inside = locate(samples_, grid)
     polygons, cls_all = polygon_ids(run, grid, chunks, layers["uscs"], (rows[inside], cols[inside]))
     at_layers = dict(layers) if cls_all is None else {**layers, "uscs": cls_all}
@@ -422,10 +407,9 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
     a = analyse(samples_, grid, at_layers, polygons, fwd, RunningGear.from_vehicle(veh), segment_m=float(segment_m),
                 range_m=range_m, frozen_below_c=float(run.model.frozen_below_c), source_names=logs)
     t_analysis = time.perf_counter() - t0
-    stochastic = samples is not None or run.config.uncertainty is not None
+    u = run.config.uncertainty or UncertaintySpec()
     prior_sd, sd_layer = None, None
-    if stochastic:
-        u = run.config.uncertainty or UncertaintySpec()
+    if samples is not None or run.config.uncertainty is not None:          # a stochastic new run
         if isinstance(u.moisture_sd_pct, str):
             from ..terrain import raster_layer
             sd_layer = raster_layer(run.resolve(u.moisture_sd_pct), grid, "moisture_sd", chunks)
@@ -436,12 +420,11 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
     draws = None
     if prior_sd is not None and sd_layer is None and a.kriging and a.variogram.sill > 1e-9:
         from ..moisture_draws import MoistureDraws
-        from .spatial import MAX_DRAW_NODES, Lattice as _Lattice, conditional_draws
+        from .spatial import MAX_DRAW_NODES, conditional_draws
 
-        u = run.config.uncertainty or UncertaintySpec()
         n_draws = int(samples or u.samples)
         x0, y0, x1, y1 = grid.bounds
-        lat = _Lattice.over(grid.bounds, max(a.variogram.len_scale / 3.0, max(x1 - x0, y1 - y0) / (MAX_DRAW_NODES - 1)),
+        lat = Lattice.over(grid.bounds, max(a.variogram.len_scale / 3.0, max(x1 - x0, y1 - y0) / (MAX_DRAW_NODES - 1)),
                             MAX_DRAW_NODES)
         fields = conditional_draws(a.kriging, a.variogram, lat, n_draws, int(u.seed if seed is None else seed),
                                    float(prior_sd) / np.sqrt(a.variogram.sill))
@@ -452,10 +435,8 @@ def assimilate(run_dir, logs, out, *, crs=None, log_vehicle_name=None, segment_m
     out.parent.mkdir(parents=True, exist_ok=True)
     scratch.mkdir()
     try:
-        tags = {"model": run.model.name, "vehicle": run.vehicle.name, "run_name": run.config.name + "-assimilated",
-                "log_vehicle": veh.name}
-        from .._version import __version__
-        tags["software"] = f"ngnrmm-map {__version__}"
+        def tags(spec):
+            return {**output_tags(spec, run), "run_name": run.config.name + "-assimilated", "log_vehicle": veh.name}
         t1 = time.perf_counter()
         if cls_all is not None:                       # the class raster, read once
             import dask.array as da
@@ -520,9 +501,9 @@ def build_report(a: Analysis, run_dir, prior_manifest, logs, veh, segment_m, t_a
         "correction": {"quantity": "moisture offset [%-points, gravimetric]",
                        "significance": f"|mean| >= {SIGNIFICANT_Z} posterior sd",
                        "segments_in_kriging": int(segs["in_kriging"].sum()),
-                       "kriged": a.lodo["mode"] == "pooled" and "every soil class together (the data say the "
-                                 "correction crosses the classes' boundaries)" or
-                                 [codes.USCS_CLASSES[c - 1] for c in sorted(a.kriging)],
+                       "kriged": ("every soil class together (the data say the correction crosses the classes' "
+                                  "boundaries)" if a.lodo["mode"] == "pooled"
+                                  else [codes.USCS_CLASSES[c - 1] for c in sorted(a.kriging)]),
                        "mode": a.lodo["mode"], "lodo_score_by_mode": a.lodo["scores_by_mode"]},
         "polygons": a.polygons,
         "disagreeing_polygons": wrong,

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -58,8 +58,7 @@ class SampleCells:
     seg: np.ndarray
 
     def subset(self, keep) -> "SampleCells":
-        return SampleCells(*(getattr(self, k)[keep] for k in ("cls", "moisture", "density", "temperature",
-                                                              "layer_depth", "seg")))
+        return SampleCells(*(getattr(self, f.name)[keep] for f in fields(self)))
 
 
 @dataclass(frozen=True)
@@ -74,8 +73,7 @@ class Forward:
 
     def predict(self, cells: SampleCells, offsets, cls=None):
         """Segment-mean sinkage [m] and motion-resistance coefficient [-] at each offset: arrays
-        (offsets, segments), and the fraction of the segment's samples the model has GO.
-        ``cls`` replaces the cells' class (the class test). The offsets are split over
+        (offsets, segments). ``cls`` replaces the cells' class (the class test). The offsets are split over
         :data:`THREADS` threads (the kernels release the GIL)."""
         offsets = np.asarray(offsets, float)
         parts = [p for p in np.array_split(np.arange(len(offsets)), min(THREADS, len(offsets))) if len(p)]
@@ -84,7 +82,7 @@ class Forward:
 
             with ThreadPoolExecutor(len(parts)) as ex:
                 res = list(ex.map(lambda p: self._predict(cells, offsets[p], cls), parts))
-            return tuple(np.concatenate([r[q] for r in res]) for q in range(3))
+            return np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res])
         return self._predict(cells, offsets, cls)
 
     def _predict(self, cells: SampleCells, offsets, cls=None):
@@ -97,15 +95,15 @@ class Forward:
             return np.broadcast_to(np.asarray(a, np.float32), shape)
         chunk = MapChunk(c, w, b(cells.density), b(cells.temperature), b(cells.layer_depth), np.zeros(shape, np.float32))
         stack, _ = map_cells(self.db, chunk, self.gear, self.options, self.terms,
-                             fields=("sinkage_m", "motion_resistance_coef", "go"))
+                             fields=("sinkage_m", "motion_resistance_coef"))
         nseg = int(cells.seg.max()) + 1 if n else 0
         count = np.bincount(cells.seg, minlength=nseg).astype(float)
-        out = np.empty((3, k, nseg))
-        for q in range(3):
+        out = np.empty((2, k, nseg))
+        for q in range(2):
             v = stack[q].astype(float)
             for j in range(k):
                 out[q, j] = np.bincount(cells.seg, weights=v[j], minlength=nseg) / count
-        return out[0], out[1], out[2]
+        return out[0], out[1]
 
 
 def misfit(z_pred, mu_pred, segs) -> np.ndarray:
@@ -171,7 +169,7 @@ def class_misfit(forward: Forward, cells: SampleCells, segs, classes, per_segmen
     had their cells that class, summed (or per segment with ``per_segment``)."""
     out = {}
     for c in classes:
-        z, mu, _ = forward.predict(cells, CLASS_OFFSETS, cls=c)
+        z, mu = forward.predict(cells, CLASS_OFFSETS, cls=c)
         chi2 = misfit(z, mu, segs)
         best = np.min(np.where(np.isfinite(chi2), chi2, np.inf), axis=0)
         out[int(c)] = best if per_segment else float(best.sum())

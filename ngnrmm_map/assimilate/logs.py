@@ -174,17 +174,8 @@ def to_grid_crs(s: Samples, crs: str | None, grid_crs) -> Samples:
     """The samples' positions in the grid's CRS (``crs`` None: they are already)."""
     if crs is None:
         return s
-    from pyproj import CRS, Transformer
-    from pyproj.exceptions import CRSError
+    from ..grid import to_grid_crs as transform
 
-    from ..errors import GridError
-
-    try:
-        src = CRS.from_user_input(crs)
-    except CRSError as exc:
-        raise GridError(f"--crs: unknown CRS '{crs}' ({exc})") from None
-    tr = Transformer.from_crs(src, CRS.from_wkt(grid_crs.to_wkt()), always_xy=True)
-    x, y = tr.transform(s.x, s.y)
     out = s.subset(slice(None))
-    out.x, out.y = np.asarray(x, float), np.asarray(y, float)
+    out.x, out.y = transform(s.x, s.y, crs, grid_crs)
     return out

@@ -150,12 +150,12 @@ class ClassKriging:
     #: the mean is 0, the variance the kriging's
     zero_mean: bool = False
 
-    def __call__(self, x, y, var=True):
+    def __call__(self, x, y):
+        """The kriged mean (0 for a class without a correction) and variance at (``x``, ``y``)."""
         x = np.asarray(x, float)
         if len(x) == 0:
             return np.zeros(0), np.zeros(0)
-        out = self.krige((x, np.asarray(y, float)), return_var=var)
-        m, v = (np.asarray(out[0]), np.asarray(out[1])) if var else (np.asarray(out), None)
+        m, v = (np.asarray(a) for a in self.krige((x, np.asarray(y, float)), return_var=True))
         return (np.zeros_like(m) if self.zero_mean else m), v
 
 

@@ -120,23 +120,25 @@ def run_folder_holding(path: Path) -> Path | None:
     return None
 
 
-def unlisted_outputs(folder: Path, known: Iterable[str]) -> list[str]:
-    """Files in ``folder`` named as an output of this kind (``known``) that its manifest does not
-    list (all of them when it has none): not this project's to replace."""
+def _listing(folder: Path) -> tuple[set[str], set[str]]:
+    """(the names the folder's manifest lists, with the manifest; the names present)."""
     m = read_manifest(folder)
     listed = set(m.get("outputs", [])) if m and isinstance(m.get("outputs"), list) else set()
-    listed |= {MANIFEST}
-    present = set(os.listdir(folder))
+    return listed | {MANIFEST}, set(os.listdir(folder))
+
+
+def unlisted_outputs(folder: Path, known: Iterable[str], listing=None) -> list[str]:
+    """Files in ``folder`` named as an output of this kind (``known``) that its manifest does not
+    list (all of them when it has none): not this project's to replace. ``listing``: the
+    folder's :func:`_listing`, if read already."""
+    listed, present = listing or _listing(folder)
     return sorted((set(known) & present) - listed)
 
 
-def project_files(folder: Path, known: Iterable[str]) -> set[str]:
+def project_files(folder: Path, known: Iterable[str], listing=None) -> set[str]:
     """Names in ``folder`` that this project wrote: the manifest's outputs, else ``known`` names."""
-    m = read_manifest(folder)
-    names = set(m.get("outputs", [])) if m and isinstance(m.get("outputs"), list) else set()
-    names |= {MANIFEST} | set(known)
-    present = set(os.listdir(folder))
-    out = names & present
+    listed, present = listing or _listing(folder)
+    out = (listed | set(known)) & present
     out |= {p + s for p in out for s in _SIDECARS if p + s in present}
     return out | {n for n in present if n.startswith(_LEGACY_TMP)}
 
@@ -222,7 +224,8 @@ class ResultFolder:
     def _check_existing(self):
         if not self.path.exists():
             return
-        ours = project_files(self.path, self.known)
+        listing = _listing(self.path)
+        ours = project_files(self.path, self.known, listing)
         replaced = ours | self.known
         for p in self.inputs:
             if p.resolve().parent == self.path.resolve() and p.name in replaced:
@@ -231,7 +234,7 @@ class ResultFolder:
             if p.exists() and p.resolve() == self.path.resolve():
                 raise OutputError(f"output folder '{self.path}' is an input of the {self.what}")
         # a file named as an output that no manifest lists is the user's: never replaced
-        strangers = unlisted_outputs(self.path, self.known)
+        strangers = unlisted_outputs(self.path, self.known, listing)
         if strangers:
             raise OutputError(f"output folder '{self.path}' holds {', '.join(strangers)}, which carr"
                               f"{'ies' if len(strangers) == 1 else 'y'} the name of an output but no manifest of "

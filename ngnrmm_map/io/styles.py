@@ -51,6 +51,19 @@ def qml_paletted(classes: dict) -> str:
                  "    </rasterrenderer>\n")
 
 
+def qml_ramp(stops, lo: float, hi: float) -> str:
+    """A QGIS pseudocolour style interpolating ``stops`` [(value, "#rrggbb", label)] over [lo, hi]."""
+    items = "".join(f'            <item value="{v:.6g}" color="{c}" alpha="255" label={quoteattr(lab)}/>\n'
+                    for v, c, lab in stops)
+    return _qgis(f'    <rasterrenderer type="singlebandpseudocolor" band="1" opacity="1" alphaBand="-1" '
+                 f'classificationMin="{lo:.6g}" classificationMax="{hi:.6g}" nodataColor="">\n'
+                 "      <rasterTransparency/>\n"
+                 f'      <rastershader>\n        <colorrampshader colorRampType="INTERPOLATED" '
+                 f'classificationMode="1" clip="0" minimumValue="{lo:.6g}" maximumValue="{hi:.6g}">\n'
+                 f"{items}        </colorrampshader>\n      </rastershader>\n"
+                 "    </rasterrenderer>\n")
+
+
 def qml_speed(vmax: float, units: str = "km/h") -> str:
     """A QGIS pseudocolour style for speed made good: NOGO (0) grey, then a ramp up to ``vmax``."""
     vmax = max(float(vmax), 1.0)
@@ -58,15 +71,7 @@ def qml_speed(vmax: float, units: str = "km/h") -> str:
     stops = [(0.0, NOGO_GREY, "NOGO (0)"), (eps, SPEED_RAMP[0], f"{eps:g} {units}")]
     stops += [(vmax * i / (len(SPEED_RAMP) - 1), c, f"{vmax * i / (len(SPEED_RAMP) - 1):.0f} {units}")
               for i, c in enumerate(SPEED_RAMP) if i > 0]
-    items = "".join(f'            <item value="{v:.6g}" color="{c}" alpha="255" label={quoteattr(lab)}/>\n'
-                    for v, c, lab in stops)
-    return _qgis(f'    <rasterrenderer type="singlebandpseudocolor" band="1" opacity="1" alphaBand="-1" '
-                 f'classificationMin="0" classificationMax="{vmax:.6g}" nodataColor="">\n'
-                 "      <rasterTransparency/>\n"
-                 f'      <rastershader>\n        <colorrampshader colorRampType="INTERPOLATED" '
-                 f'classificationMode="1" clip="0" minimumValue="0" maximumValue="{vmax:.6g}">\n'
-                 f"{items}        </colorrampshader>\n      </rastershader>\n"
-                 "    </rasterrenderer>\n")
+    return qml_ramp(stops, 0.0, vmax)
 
 
 #: the probability ramp of P(GO): NOGO-likely red, even odds yellow, GO-likely green
@@ -76,12 +81,4 @@ PROBABILITY_RAMP = ((0.0, "#d7191c", "0 (NOGO in every sample)"), (0.5, "#ffffbf
 
 def qml_probability() -> str:
     """A QGIS pseudocolour style for P(GO) [0, 1] (:data:`PROBABILITY_RAMP`)."""
-    items = "".join(f'            <item value="{v:.6g}" color="{c}" alpha="255" label={quoteattr(lab)}/>\n'
-                    for v, c, lab in PROBABILITY_RAMP)
-    return _qgis('    <rasterrenderer type="singlebandpseudocolor" band="1" opacity="1" alphaBand="-1" '
-                 'classificationMin="0" classificationMax="1" nodataColor="">\n'
-                 "      <rasterTransparency/>\n"
-                 '      <rastershader>\n        <colorrampshader colorRampType="INTERPOLATED" '
-                 'classificationMode="1" clip="0" minimumValue="0" maximumValue="1">\n'
-                 f"{items}        </colorrampshader>\n      </rastershader>\n"
-                 "    </rasterrenderer>\n")
+    return qml_ramp(PROBABILITY_RAMP, 0.0, 1.0)

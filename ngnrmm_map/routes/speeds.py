@@ -16,8 +16,8 @@ import numpy as np
 import rasterio
 from rasterio.windows import Window
 
-from ..errors import GridError, InputError
-from ..grid import Grid
+from ..errors import InputError
+from ..grid import Grid, to_grid_crs
 from ..io.folder import check_schema, read_manifest
 from .search import N_HEADINGS, kph_block_to_ms
 
@@ -94,19 +94,8 @@ def to_run_crs(run: SpeedRaster, points, crs: str | None):
     """``points`` [(x, y)] from ``crs`` (None: already the run's) into the run's CRS."""
     if crs is None:
         return [(float(x), float(y)) for x, y in points]
-    from pyproj import CRS, Transformer
-    from pyproj.exceptions import CRSError
-
-    try:
-        src = CRS.from_user_input(crs)
-    except CRSError as exc:
-        raise GridError(f"--crs: unknown CRS '{crs}' ({exc})") from None
-    tr = Transformer.from_crs(src, CRS.from_wkt(run.grid.crs.to_wkt()), always_xy=True)
-    out = []
-    for x, y in points:
-        tx, ty = tr.transform(x, y)
-        out.append((float(tx), float(ty)))
-    return out
+    xs, ys = to_grid_crs([p[0] for p in points], [p[1] for p in points], crs, run.grid.crs)
+    return [(float(x), float(y)) for x, y in zip(xs, ys)]
 
 
 def locate(run: SpeedRaster, name: str, given, xy) -> Endpoint:
