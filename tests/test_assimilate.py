@@ -394,3 +394,28 @@ def test_one_short_drive_is_enough_to_run(tmp_path):
     rep = json.loads((tmp_path / "new/assimilation.json").read_text())
     assert rep["variogram"]["fit"].startswith("fallback")
     assert rep["counts"]["drives"] == 1
+
+
+def test_a_prior_runs_relative_uncertainty_raster_is_found_by_the_new_config(tmp_path):
+    import yaml as _yaml
+
+    from conftest import write_raster
+
+    prior = S.prior_layers(0)
+    cfg = S.write_theatre(tmp_path / "theatre", prior)
+    write_raster(tmp_path / "theatre" / "dsd.tif", np.full((S.N, S.N), 0.02, np.float32), crs=S.UTM,
+                 transform=S.TRANSFORM)
+    c = _yaml.safe_load(cfg.read_text())
+    c["uncertainty"] = {"samples": 4, "density_sd_g_cm3": "dsd.tif"}     # relative to the theatre's config
+    cfg.write_text(_yaml.safe_dump(c))
+    assert CliRunner().invoke(cli, ["run", str(cfg), "--out", str(tmp_path / "prior"), "--quiet"]).exit_code == 0
+    S.simulate_logs({**prior, "moisture": prior["moisture"] + S.wet_patch(PATCH_RC, PATCH_R, WET)},
+                    tmp_path / "logs.csv", 0, n_drives=4)
+    r = CliRunner().invoke(cli, ["assimilate", str(tmp_path / "prior"), str(tmp_path / "logs.csv"), "--out",
+                                 str(tmp_path / "new"), "--quiet"])
+    assert r.exit_code == 0, r.output
+    new_cfg = _yaml.safe_load((tmp_path / "new" / "config.yaml").read_text())
+    assert new_cfg["uncertainty"]["density_sd_g_cm3"] == str(tmp_path / "theatre" / "dsd.tif")
+    r = CliRunner().invoke(cli, ["run", str(tmp_path / "new" / "config.yaml"), "--out", str(tmp_path / "again"),
+                                 "--quiet"])
+    assert r.exit_code == 0, r.output
