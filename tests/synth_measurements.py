@@ -65,8 +65,9 @@ def conditions(n=160, seed=0, confound=False, proxy=None, density=True, proxy_no
     return df
 
 
-def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1):
-    """Measured sinkage, drawbar pull and motion resistance under a hidden effect."""
+def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1, sd_columns=False):
+    """Measured sinkage, drawbar pull and motion resistance under a hidden effect; with
+    ``sd_columns`` each also gets its noise standard deviation (``<quantity>_sd``)."""
     prep = prepare_rows(df, db=db)
     out = {q: np.full(len(df), np.nan) for q in ("sinkage_m", "drawbar_pull_N", "motion_resistance_coef")}
     for rows, gear, soil, grade, slip, cov in prep.groups:
@@ -103,6 +104,10 @@ def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1):
     res["sinkage_m"] = out["sinkage_m"] * (1 + 0.04 * noise * rng.standard_normal(len(df)))
     res["drawbar_pull_N"] = out["drawbar_pull_N"] + 0.015 * noise * df["load_N"] * rng.standard_normal(len(df))
     res["motion_resistance_coef"] = out["motion_resistance_coef"] + 0.004 * noise * rng.standard_normal(len(df))
+    if sd_columns:
+        res["sinkage_m_sd"] = 0.04 * noise * out["sinkage_m"]
+        res["drawbar_pull_N_sd"] = 0.015 * noise * df["load_N"]
+        res["motion_resistance_coef_sd"] = 0.004 * noise
     return res
 
 
@@ -150,3 +155,59 @@ def judge(name, finding) -> str:
     if got in ("none", "unexplained", "ambiguous", "calibration") or got == cause:
         return "honest"
     return "wrong"
+
+
+#: wheel/soil groups of the small slip-sweep tables: (radius m, width m, load N, soil n, kc, kphi, c kPa, phi deg, K m)
+SWEEP_GROUPS = ((0.25, 0.12, 900.0, 1.1, 0.9, 1523.0, 1.04, 28.0, 0.025),
+                (0.30, 0.15, 1500.0, 0.7, 5.0, 1000.0, 1.7, 29.8, 0.02),
+                (0.20, 0.10, 600.0, 1.0, 2.0, 1800.0, 0.6, 31.0, 0.015),
+                (0.35, 0.20, 2400.0, 0.8, 8.0, 1200.0, 2.5, 27.0, 0.022),
+                (0.15, 0.08, 300.0, 1.2, 1.0, 2500.0, 0.9, 33.0, 0.012))
+
+
+def slip_sweeps(seed=0, n_groups=5, points=(5, 6), strength=4.0, sinkage_sd_m=0.0005, dp_sd=0.01,
+                slip_max=0.6, spread=0.0):
+    """A table shaped like published single-wheel slip sweeps: ``n_groups`` wheel/soil groups
+    (``test_id``), each a sweep of 5-6 slips from 0 to ``slip_max`` at one load, with explicit soil
+    parameters; the truth's stiffness falls as exp(-strength slip) (sinkage rises 3-8x over the
+    sweep for ``strength`` 4); noise: ``sinkage_sd_m`` on sinkage, ``dp_sd`` x load on drawbar pull.
+
+    ``spread`` > 0 makes the groups unlike each other, as published sets from several papers are:
+    each group's true stiffness is off its stated parameters by a factor exp(U(-spread, spread)),
+    and its effect strength is ``strength`` x exp(U(-spread, spread)) / 2 ... x 2."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for g in range(n_groups):
+        r, b, w, n, kc, kphi, c, phi, k = SWEEP_GROUPS[g % len(SWEEP_GROUPS)]
+        m = int(rng.integers(points[0], points[1] + 1))
+        for _ in range(50):     # a group whose wheel would sink past 0.4 radius is drawn again
+            k_off = float(np.exp(rng.uniform(-spread, spread)))
+            st = float(strength * np.exp(rng.uniform(-spread, spread) * 0.7))
+            grp = pd.DataFrame([{"_k_off": k_off, "_strength": st, "test_id": f"g{g}", "wheel_radius_m": r,
+                                 "wheel_width_m": b, "tire_deflection_m": 0.0, "load_N": w, "slip": round(float(s), 3),
+                                 "soil_n": n, "soil_kc_kN_m_n1": kc, "soil_kphi_kN_m_n2": kphi, "soil_c_kPa": c,
+                                 "soil_phi_deg": phi, "soil_K_m": k} for s in np.linspace(0.0, slip_max, m)])
+            if sweep_truth(grp, 0.0, 0.0)["sinkage_m"].max() <= 0.4 * r:
+                break
+        rows.append(grp)
+    return sweep_truth(pd.concat(rows, ignore_index=True), sinkage_sd_m, dp_sd, seed)
+
+
+def sweep_truth(df, sinkage_sd_m=0.0005, dp_sd=0.01, seed=0):
+    """Sinkage and drawbar pull of the conditions ``df`` under the slip-sweep truth (its hidden
+    columns ``_k_off`` and ``_strength``), with noise; the hidden columns are dropped."""
+    hidden = df[["_k_off", "_strength"]].to_numpy(float)
+    df = df.drop(columns=["_k_off", "_strength"])
+    prep = prepare_rows(df)
+    z = np.full(len(df), np.nan)
+    dp = np.full(len(df), np.nan)
+    for rows, gear, soil, grade, slip, cov in prep.groups:
+        kmult = hidden[rows, 0] * np.exp(-hidden[rows, 1] * np.abs(cov["slip"]))
+        s = dataclasses.replace(soil, k1=soil.k1 * kmult, k2=soil.k2 * kmult)
+        o = evaluate_cells(s, gear, grade, slip=slip)
+        z[rows], dp[rows] = o["sinkage_m"], o["drawbar_pull_N"]
+    rng = np.random.default_rng(seed + 500)
+    out = df.copy()
+    out["sinkage_m"] = z + sinkage_sd_m * rng.standard_normal(len(df))
+    out["drawbar_pull_N"] = dp + dp_sd * df["load_N"].to_numpy(float) * rng.standard_normal(len(df))
+    return out

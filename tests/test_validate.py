@@ -22,7 +22,7 @@ DB = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
 # Where slope rises with slip (confounded), the two covariates may honestly be told apart or not:
 # ``ambiguous`` naming exactly those two is accepted, never another cause. At the detection limit
 # (half the effect, twice the noise, 80 rows) the mean softening alone may be all that generalises:
-# ``calibration`` is then accepted, never another mechanism.
+# ``calibration`` is then accepted, or ``unexplained`` on the right covariate, never another mechanism.
 CASES = [
     ("slip_stiffness", 160, 1.0, 1.0, 0, False, "slip_sinkage", "slip"),
     ("slip_stiffness", 80, 0.5, 2.0, 5, False, "slip_sinkage", "slip"),
@@ -50,6 +50,11 @@ def test_hidden_effect_is_named_with_heldout_gain(effect, n, mag, noise, seed, c
     if mag < 1 and noise > 1 and f["cause"] == "calibration":
         assert r["calibration"]["gain"] > 0.03 and r["extension"] is None, f
         return
+    if mag < 1 and noise > 1 and f["cause"] == "unexplained":
+        # at the detection limit the within-group test may find the covariate while no mechanism
+        # generalises significantly: honest, on the right covariate
+        assert f["covariate"] == covariate, f
+        return
     assert (f["cause"], f["covariate"]) == (cause, covariate), (f, r["candidates"])
     scan = {c["name"]: c for c in r["covariate_scan"]}
     assert scan[covariate]["heldout_gain"] > 0.1 and scan[covariate]["p_value"] < 0.05   # the covariate's term
@@ -63,8 +68,12 @@ def test_hidden_effect_is_named_with_heldout_gain(effect, n, mag, noise, seed, c
 
 @pytest.mark.parametrize("n,noise,seed,confound", [(80, 1.0, 10, True), (160, 1.0, 11, False), (240, 2.0, 9, False)])
 def test_noise_only_gives_none(n, noise, seed, confound):
-    df = hidden_truth(conditions(n, seed, confound=confound), DB, "none", noise=noise, seed=seed + 100)
+    df = hidden_truth(conditions(n, seed, confound=confound), DB, "none", noise=noise, seed=seed + 100,
+                      sd_columns=noise > 1)
     r, _ = validate_frame(df, db=DB, n_perm=99, n_boot=0, seed=seed)
+    # the noise is declared where it is larger than validate would assume
+    assert {v["source"] for v in r["noise"].values()} == {"declared" if noise > 1 else "assumed"}
+    assert not any(v["exceeds"] for v in r["noise"].values()), r["noise"]
     assert r["finding"]["cause"] == "none" and r["extension"] is None
     assert r["finding"]["significant"] is False
 
@@ -96,7 +105,10 @@ def test_cli_validate_writes_json_report_and_model_config_used_by_run_and_predic
     j = json.loads(out_json.read_text())
     assert set(j) >= {"n_rows", "quantities", "finding", "extension", "gain", "model_config", "calibration",
                       "covariate_scan", "candidates"}
-    assert all(set(c) == {"name", "heldout_gain", "p_value"} for c in j["covariate_scan"])
+    assert all(set(c) == {"name", "heldout_gain", "p_value", "p_groups", "p_within", "within_gain"}
+               for c in j["covariate_scan"])
+    assert set(j["noise"]) == {"sinkage_m", "drawbar_pull_N", "motion_resistance_coef"}
+    assert j["noise"]["sinkage_m"]["source"] == "assumed"
     assert j["n_rows"] == 120
     q = j["quantities"]["sinkage_m"]
     assert set(q) >= {"n", "rmse", "bias", "r2", "top_covariates"}

@@ -43,7 +43,8 @@ def test_attribution_class(name, seed):
     cause, covariate = CLASSES[name][3]
     # every finding states its reasoning in the JSON: the calibration step and the covariate scan
     assert "calibration" in r and isinstance(r["covariate_scan"], list)
-    assert all(set(c) == {"name", "heldout_gain", "p_value"} for c in r["covariate_scan"])
+    assert all(set(c) == {"name", "heldout_gain", "p_value", "p_groups", "p_within", "within_gain"}
+               for c in r["covariate_scan"])
     # a soil's own parameters are never scanned as a cause (that is calibration)
     assert not any(c["name"].startswith("soil_") for c in r["covariate_scan"])
     if f["cause"] in ("none",):

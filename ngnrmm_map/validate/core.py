@@ -28,6 +28,7 @@ from ..config import ModelOptions
 from ..errors import InputError
 from ..table_io import _at, _plural, _require, check_table, numeric_column
 from .diagnose import covariate_structure, make_folds
+from .noise import misfit, noise_model
 from .decision import attribute
 from .scoring import ALPHA, MEASURED, MIN_ROWS, MIN_TRAIN_ROWS, Setup, derived_covariates, diagnostic_residual, metrics
 
@@ -70,8 +71,11 @@ def check_enough_data(measured: dict, groups, gcol, folds, n_folds: int, source)
 
 
 def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", options: ModelOptions = ModelOptions(),
-                   n_folds=5, seed=0, n_perm=199, n_boot=50, source="table"):
+                   n_folds=5, seed=0, n_perm=199, n_boot=50, source="table", noise: dict | None = None):
     """Run the whole validation on a measurement table; returns (result dict, plot data).
+
+    ``noise``: {quantity: sd} declared for every row (``--noise``); a ``<quantity>_sd`` column
+    declares it per row; otherwise replicates or an assumption (module ``noise``).
 
     Raises InputError when a measured column holds text or non-finite values (``go``: other than
     0 and 1), or when the table is too small for the grouped K-fold (:func:`check_enough_data`).
@@ -115,6 +119,13 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
         st = covariate_structure(r, cov, folds, k, n_perm=n_perm, seed=seed + j)
         structure[q] = st
         result["quantities"][q] = {**metrics(measured[q], baseline[q], q), "top_covariates": st[:5]}
+    unknown = sorted(set(noise or {}) - set(quantities))
+    if unknown:
+        raise InputError(f"--noise names {', '.join(unknown)}, which the table does not measure "
+                         f"(measured: {', '.join(quantities)})", path=source, layer="--noise")
+    nz = noise_model(setup.df, measured, baseline, declared=noise, ids=ID_COLUMNS, source=source)
+    setup.misfit = misfit(measured, baseline, nz, {q: result["quantities"][q].get("r2") for q in nz}, ALPHA)
+    result["noise"] = setup.misfit
 
     nq = max(1, len([q for q in quantities if structure[q]]))
     if nq / (n_perm + 1) >= ALPHA:

@@ -9,7 +9,9 @@ import pandas as pd
 from ..physics.extensions import CATALOGUE, NOT_MECHANISMS, hinge_eval
 from .attribution import Fitter, Term, paired_max_p, paired_p
 from .diagnose import fit_hinge
+from .noise import misfit_text
 from .scoring import ALPHA, MECHANISM_SHARE, MIN_GAIN, MIN_ROWS, Setup, empirical_model, score
+from .within import within_group_test
 
 
 def bootstrap(setup: Setup, cov: dict, term: Term, n_boot, seed):
@@ -84,6 +86,13 @@ def _pct(v):
     return f"{100 * v:.0f}%"
 
 
+def _evidence(f) -> str:
+    """The two tests of a scanned covariate, in words."""
+    w = (f"within-group permutation p = {f['p_within']:.2g}, chance-corrected within-group gain "
+         f"{_pct(f['within_gain'])}" if f.get("p_within") is not None else "constant within groups")
+    return f"group sign-flip p = {f['p_groups']:.2g}; {w}"
+
+
 def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_perm=199, n_boot=50):
     """Calibrate, then choose the covariate, then the mechanism (module ``attribution``); fills
     ``calibration``, ``covariate_scan``, ``candidates``, ``finding``, ``extension`` and ``gain``."""
@@ -116,11 +125,31 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     names = list(flex)
     pvals = paired_max_p(np.stack([cal_sse - flex[c]["sse"] for c in names], axis=1), n_draw, seed + 1) \
         if names else []
+    # within-group evidence for the covariates that vary inside the groups (module ``within``);
+    # with both families tested, each is held at ALPHA / 2 (Bonferroni), so the family-wise
+    # error of the scan stays ALPHA
+    within = {}
+    if setup.groups is not None and names:
+        resid = {q: (cal_held[q] - setup.measured[q]) * fitter.weights[q] for q in fitter.qs}
+        within = within_group_test(resid, {c: scan_cov[c] for c in names}, setup.groups, n_perm=n_draw,
+                                   seed=seed + 4)
+    tests = 2 if within else 1
     for c, p in zip(names, pvals):
-        flex[c]["p"] = float(p)
-    result["covariate_scan"] = sorted(({"name": c, "heldout_gain": flex[c]["gain"], "p_value": flex[c]["p"]}
+        flex[c]["p_groups"] = float(p)
+        w = within.get(c)
+        flex[c]["p_within"] = w["p_value"] if w else None
+        flex[c]["within_gain"] = w["within_gain"] if w else None
+        flex[c]["p"] = float(min(1.0, tests * min(p, w["p_value"] if w else 1.0)))
+        by_groups = tests * p < ALPHA and flex[c]["gain"] >= MIN_GAIN
+        by_within = bool(w) and tests * w["p_value"] < ALPHA and w["within_gain"] >= MIN_GAIN
+        flex[c]["route"] = "groups" if by_groups else "within" if by_within else None
+    result["covariate_scan"] = sorted(({"name": c, "heldout_gain": flex[c]["gain"], "p_value": flex[c]["p"],
+                                        "p_groups": flex[c]["p_groups"], "p_within": flex[c]["p_within"],
+                                        "within_gain": flex[c]["within_gain"]}
                                        for c in names), key=lambda d: -d["heldout_gain"])
-    sig = [d["name"] for d in result["covariate_scan"] if d["p_value"] < ALPHA and d["heldout_gain"] >= MIN_GAIN]
+    result["scan_tests"] = ("group sign-flip and within-group permutation, each at ALPHA/2 (Bonferroni)"
+                            if within else "group sign-flip")
+    sig = [d["name"] for d in result["covariate_scan"] if flex[d["name"]]["route"]]
 
     # every applicable mechanism form, scored the same way (the decision looks only at the winner's)
     candidates = []
@@ -167,11 +196,26 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                    f"error by {_pct(cal_gain)} (paired sign-flip test over groups, p = {cal_p:.3g}); no covariate "
                    f"adds significant held-out structure beyond it, so no mechanism is named.", None, cal_perq,
                    cal_held)
+        elif any(v["exceeds"] for v in setup.misfit.values()):
+            lead = result["covariate_scan"][0] if result["covariate_scan"] else None
+            lead_text = (f"The leading covariate is {lead['name']}: held-out gain {_pct(lead['heldout_gain'])}, "
+                         f"family-wise p = {lead['p_value']:.2g} ({_evidence(flex[lead['name']])})."
+                         if lead else "No covariate could be scanned.")
+            finish("unexplained", lead["name"] if lead else None, [q for q, v in setup.misfit.items() if v["exceeds"]],
+                   f"The baseline's residuals exceed the measurement noise ({misfit_text(setup.misfit)}), but "
+                   f"no term tested here explains them significantly: neither a global recalibration "
+                   f"(held-out gain {_pct(cal_gain)}, p = {cal_p:.2g}) nor a flexible term on any covariate. "
+                   f"{lead_text} The model does not stand on these data; more rows along the leading "
+                   f"covariate would tell (validate --design).", None, {}, None, misfit=True)
         else:
+            assumed = [q for q, v in setup.misfit.items() if v["source"] == "assumed"]
+            note = (f" The noise of {', '.join(assumed)} is assumed, not measured: declare it (a "
+                    f"<quantity>_sd column or --noise) or measure replicates." if assumed else "")
             finish("none", None, [],
-                   "Residuals show no structure beyond noise: neither a global recalibration nor a flexible "
-                   "term on any covariate improves held-out predictions significantly; the baseline model "
-                   "stands.", None, {}, None)
+                   "Residuals are consistent with the measurement noise (chi-square of the baseline within "
+                   "its degrees of freedom) and show no structure: neither a global recalibration nor a "
+                   "flexible term on any covariate improves held-out predictions significantly; the baseline "
+                   f"model stands on these data.{note}", None, {}, None)
         return
 
     best = sig[0]
@@ -252,14 +296,14 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     emp_qs = list(emp_perq)
     if emp_score < MIN_GAIN:
         finish("unexplained", best, emp_qs,
-               f"Residuals follow {best}: a flexible stiffness/strength term on it gains "
-               f"{_pct(flex[best]['gain'])} held out over the calibrated model ({why}), but an empirical "
+               f"Residuals follow {best} ({_evidence(flex[best])}): a flexible stiffness/strength term on it "
+               f"gains {_pct(flex[best]['gain'])} held out over the calibrated model ({why}), but an empirical "
                f"correction of the outputs does not generalise ({_pct(emp_score)}); no extension is fitted."
                f"{cal_note()}", None, emp_perq, None)
         return
     finish("unexplained", best, emp_qs,
-           f"Residuals follow {best}: a flexible stiffness/strength term on it gains {_pct(flex[best]['gain'])} "
-           f"held out over the calibrated model, which no catalogued mechanism explains ({why}); an empirical "
+           f"Residuals follow {best} ({_evidence(flex[best])}): a flexible stiffness/strength term on it gains "
+           f"{_pct(flex[best]['gain'])} held out over the calibrated model, which no catalogued mechanism explains ({why}); an empirical "
            f"correction of the outputs ({_pct(emp_score)} held out) is fitted, labelled as such.{cal_note()}",
            {"name": "empirical", "covariate": best, "parameters": {"corrections": specs}, "parameter_ci": {},
             "doc": "piecewise-linear correction of the residuals (empirical)"}, emp_perq, emp_held)

@@ -41,6 +41,8 @@ class Setup:
     groups: np.ndarray | None      # the group label of each row; None: each row is its own group
     source: str = "table"
     scales: dict = field(default_factory=dict)
+    #: the baseline's chi-square against the measurement noise per quantity (``noise.misfit``)
+    misfit: dict = field(default_factory=dict)
 
     _cache: dict = field(default_factory=dict)
 
@@ -108,7 +110,7 @@ def derived_covariates(df, baseline, prep):
     """Condition columns plus |slip|, predicted sinkage / radius and saturation."""
     cov = {}
     for c in df.columns:
-        if c in MEASURED or c in ID_COLUMNS:
+        if c in MEASURED or c in ID_COLUMNS or (c.endswith("_sd") and c[:-3] in MEASURED):
             continue
         v = pd.to_numeric(df[c], errors="coerce")
         if v.notna().sum() >= 8 and v.nunique() > 1:
