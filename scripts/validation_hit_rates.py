@@ -20,19 +20,21 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
-from synth_measurements import CLASSES, NO_MECHANISM, judge, make_class  # noqa: E402
+from synth_measurements import CLASSES, NO_MECHANISM, judge, make_class, steps_of  # noqa: E402
 
 
 def one(args):
     name, seed = args
     from ngnrmm_map.soil.database import SoilDatabase
-    from ngnrmm_map.validate import validate_frame
+    from ngnrmm_map.validate import validate_steps
 
     db = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
-    r, _ = validate_frame(make_class(name, seed, db), db=db, n_perm=199, n_boot=0, seed=seed)
-    f = r["finding"]
-    return {"class": name, "seed": seed, "cause": f["cause"], "covariate": f.get("covariate"),
-            "covariates": f.get("covariates"), "verdict": judge(name, f)}
+    rs, _ = validate_steps(make_class(name, seed, db), steps_of(name), db=db, n_perm=199, n_boot=0, seed=seed)
+    f = rs[0]["finding"]
+    steps = [r["finding"] for r in rs]
+    return {"class": name, "seed": seed, "cause": "+".join(s["cause"] for s in steps),
+            "covariate": "+".join(str(s.get("covariate")) for s in steps) if len(steps) > 1 else f.get("covariate"),
+            "covariates": f.get("covariates"), "verdict": judge(name, f, steps)}
 
 
 def table(rows, n_seeds):
@@ -47,6 +49,7 @@ def table(rows, n_seeds):
                                 f" ({r['covariate']})" if r["covariate"] else "")
             outcomes[key] = outcomes.get(key, 0) + 1
         cond = ", ".join(f"{k}={v}" for k, v in kw.items()) or "independent"
+        cause = " and ".join(cause) if isinstance(cause, tuple) else cause
         lines.append(f"| {name}{' *' if name in NO_MECHANISM else ''} | {effect} ({cond}) | {cause}"
                      f"{f' ({cov})' if cov else ''} | {count['right']}/{len(mine)} | {count['honest']} | "
                      f"{count['wrong']} | {'; '.join(f'{k}: {v}' for k, v in sorted(outcomes.items()))} |")

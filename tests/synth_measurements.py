@@ -28,8 +28,11 @@ EXPLICIT_SOILS = ((0.9, 12.0, 900.0, 3.0, 30.0, 0.02), (0.7, 25.0, 1400.0, 6.0, 
                   (1.1, 5.0, 2200.0, 1.5, 33.0, 0.015))
 
 
-def conditions(n=160, seed=0, confound=False, proxy=None, density=True, proxy_noise=1.0):
-    """Test conditions, ``n`` rows in groups of 4 (``test_id``).
+def conditions(n=160, seed=0, confound=False, proxy=None, density=True, proxy_noise=1.0, group=4, sweep=None):
+    """Test conditions, ``n`` rows in groups of ``group`` (``test_id``).
+
+    ``sweep="slip"``: each group is one soil, moisture, density, load, slope, pass number, tire
+    pressure and temperature, and its rows sweep slip evenly from 0.02 to 0.7 (a slip sweep).
 
     ``confound``: slope rises with slip; ``proxy="passes_follow_slip"`` / ``"slip_follows_passes"``:
     pass number and slip move together (r about 0.8; closer with ``proxy_noise`` < 1), one of them noisily; ``density=False``:
@@ -48,13 +51,20 @@ def conditions(n=160, seed=0, confound=False, proxy=None, density=True, proxy_no
     elif proxy == "slip_follows_passes":    # slip set by the pass schedule, noisily
         slip = np.clip(0.02 + 0.68 * (passes - 1) / 4 + rng.normal(0, 0.19 * proxy_noise, n), 0.02, 0.75)
     df = pd.DataFrame({
-        "test_id": [f"t{i // 4}" for i in range(n)],
+        "test_id": [f"t{i // group}" for i in range(n)],
         "uscs": uscs, "moisture_pct": moist, "dry_density_g_cm3": rng.uniform(1.25, 1.6, n),
         "wheel_radius_m": 0.33, "wheel_width_m": 0.22, "tire_deflection_m": 0.01, "lug_fraction": 0.5,
         "load_N": rng.uniform(2500, 5000, n), "slip": slip, "slope_pct": slope,
         "pass_number": passes, "tire_pressure_kPa": rng.uniform(100, 250, n),
         "temperature_C": rng.uniform(5, 35, n),
     })
+    if sweep == "slip":
+        g = np.arange(n) // group
+        pos = np.arange(n) - group * g
+        size = np.minimum(group, n - group * g)
+        for col in df.columns.drop(["test_id", "slip"]):
+            df[col] = df.groupby("test_id")[col].transform("first")
+        df["slip"] = 0.02 + 0.68 * pos / np.maximum(size - 1, 1)
     if not density:
         soil = np.array(EXPLICIT_SOILS)[rng.integers(0, len(EXPLICIT_SOILS), n)]
         df = df.drop(columns=["uscs", "dry_density_g_cm3"])
@@ -65,50 +75,98 @@ def conditions(n=160, seed=0, confound=False, proxy=None, density=True, proxy_no
     return df
 
 
-def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1, sd_columns=False):
-    """Measured sinkage, drawbar pull and motion resistance under a hidden effect; with
-    ``sd_columns`` each also gets its noise standard deviation (``<quantity>_sd``)."""
+def _multipliers(effect, cov, magnitude, n):
+    """The truth's stiffness and strength multipliers of one effect on ``n`` rows."""
+    kmult = np.ones(n)
+    smult = np.ones(n)
+    if effect == "slip_stiffness":
+        kmult = 1.0 - 0.6 * magnitude * np.abs(cov["slip"])
+    elif effect == "passes":
+        kmult = 1.0 + 0.35 * magnitude * (cov["pass_number"] - 1)
+    elif effect == "wet":
+        smult = np.exp(-4.0 * magnitude * np.clip(cov["saturation"] - 0.7, 0, None))
+        kmult = smult
+    elif effect == "steep":
+        smult = 1.0 / (1.0 + 2.5 * magnitude * np.clip(cov["slope_pct"] / 100 - 0.2, 0, None))
+    elif effect == "hidden":
+        kmult = (cov["tire_pressure_kPa"] / 175.0) ** (-1.2 * magnitude)
+    elif effect == "warm":          # strength falls with temperature (no catalogued term)
+        smult = 1.0 / (1.0 + 0.025 * magnitude * (cov["temperature_C"] - 5.0))
+    elif effect == "wet_pct":       # hyperbolic loss above 16 % moisture, no density needed
+        kmult = smult = 1.0 / (1.0 + 0.12 * magnitude * np.clip(cov["moisture_pct"] - 16.0, 0, None))
+    elif effect == "bias":          # the soil parameters are off by a factor everywhere
+        kmult, smult = kmult * 0.5 ** magnitude, smult * 1.25 ** magnitude
+    elif effect == "bias_passes":
+        kmult = 0.5 ** magnitude * (1.0 + 0.35 * magnitude * (cov["pass_number"] - 1))
+        smult = smult * 1.25 ** magnitude
+    return kmult, smult
+
+
+def truth_outputs(df, db, effect, magnitude=1.0, only=None):
+    """Noise-free sinkage, drawbar pull and motion resistance under ``effect`` ("a+b": both),
+    on the rows of the mask ``only`` (all rows if None)."""
     prep = prepare_rows(df, db=db)
     out = {q: np.full(len(df), np.nan) for q in ("sinkage_m", "drawbar_pull_N", "motion_resistance_coef")}
     for rows, gear, soil, grade, slip, cov in prep.groups:
-        s = soil
-        kmult = np.ones(int(rows.sum()))
-        smult = np.ones(int(rows.sum()))
-        if effect == "slip_stiffness":
-            kmult = 1.0 - 0.6 * magnitude * np.abs(cov["slip"])
-        elif effect == "passes":
-            kmult = 1.0 + 0.35 * magnitude * (cov["pass_number"] - 1)
-        elif effect == "wet":
-            smult = np.exp(-4.0 * magnitude * np.clip(cov["saturation"] - 0.7, 0, None))
-            kmult = smult
-        elif effect == "steep":
-            smult = 1.0 / (1.0 + 2.5 * magnitude * np.clip(cov["slope_pct"] / 100 - 0.2, 0, None))
-        elif effect == "hidden":
-            kmult = (cov["tire_pressure_kPa"] / 175.0) ** (-1.2 * magnitude)
-        elif effect == "warm":          # strength falls with temperature (no catalogued term)
-            smult = 1.0 / (1.0 + 0.025 * magnitude * (cov["temperature_C"] - 5.0))
-        elif effect == "wet_pct":       # hyperbolic loss above 16 % moisture, no density needed
-            kmult = smult = 1.0 / (1.0 + 0.12 * magnitude * np.clip(cov["moisture_pct"] - 16.0, 0, None))
-        elif effect == "bias":          # the soil parameters are off by a factor everywhere
-            kmult, smult = kmult * 0.5 ** magnitude, smult * 1.25 ** magnitude
-        elif effect == "bias_passes":
-            kmult = 0.5 ** magnitude * (1.0 + 0.35 * magnitude * (cov["pass_number"] - 1))
-            smult = smult * 1.25 ** magnitude
-        s = dataclasses.replace(s, k1=s.k1 * kmult, k2=s.k2 * kmult, c=s.c * smult,
-                                phi=np.arctan(np.tan(s.phi) * smult))
+        n = int(rows.sum())
+        kmult, smult = np.ones(n), np.ones(n)
+        for e in effect.split("+"):
+            km, sm = _multipliers(e, cov, magnitude, n)
+            kmult, smult = kmult * km, smult * sm
+        if only is not None:
+            on = np.asarray(only, bool)[rows]
+            kmult, smult = np.where(on, kmult, 1.0), np.where(on, smult, 1.0)
+        s = dataclasses.replace(soil, k1=soil.k1 * kmult, k2=soil.k2 * kmult, c=soil.c * smult,
+                                phi=np.arctan(np.tan(soil.phi) * smult))
         o = evaluate_cells(s, gear, grade, slip=slip)
         for q in out:
             out[q][rows] = o[q]
+    return out
+
+
+def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1, sd_columns=False, only=None):
+    """Measured sinkage, drawbar pull and motion resistance under a hidden effect; with
+    ``sd_columns`` each also gets its noise standard deviation (``<quantity>_sd``)."""
+    out = truth_outputs(df, db, effect, magnitude, only)
     rng = np.random.default_rng(seed)
     res = df.copy()
-    res["sinkage_m"] = out["sinkage_m"] * (1 + 0.04 * noise * rng.standard_normal(len(df)))
+    z = out["sinkage_m"]
+    z_sd = 0.04 * noise * (np.abs(z) + 0.1 * np.nanmedian(np.abs(z)))    # relative, with a floor
+    res["sinkage_m"] = z + z_sd * rng.standard_normal(len(df))
     res["drawbar_pull_N"] = out["drawbar_pull_N"] + 0.015 * noise * df["load_N"] * rng.standard_normal(len(df))
     res["motion_resistance_coef"] = out["motion_resistance_coef"] + 0.004 * noise * rng.standard_normal(len(df))
     if sd_columns:
-        res["sinkage_m_sd"] = 0.04 * noise * out["sinkage_m"]
+        res["sinkage_m_sd"] = z_sd
         res["drawbar_pull_N_sd"] = 0.015 * noise * df["load_N"]
         res["motion_resistance_coef_sd"] = 0.004 * noise
     return res
+
+
+#: the covariate each effect follows (where its extreme is)
+EFFECT_COVARIATE = {"slip_stiffness": "slip", "passes": "pass_number", "wet": "moisture_pct", "steep": "slope_pct",
+                    "hidden": "tire_pressure_kPa", "warm": "temperature_C", "wet_pct": "moisture_pct"}
+
+
+def noise_for_sd(df, db, effect, sds=2.0, only=None):
+    """The noise multiplier of :func:`hidden_truth` at which ``effect`` moves a measured quantity
+    by ``sds`` noise standard deviations at its covariate's extreme: over the rows in the top
+    tenth of the covariate (of the rows ``only``), the median change of each quantity in units of
+    its noise at multiplier 1 (4 % of sinkage plus 10 % of its median, 1.5 % of the load on drawbar pull, 0.004 on the
+    resistance coefficient), the largest of the three; for "a+b", the smaller of the two effects
+    (each is then at least ``sds``)."""
+    base = truth_outputs(df, db, "none")
+    load = df["load_N"].to_numpy(float)
+    sizes = []
+    for e in effect.split("+"):
+        out = truth_outputs(df, db, e, 1.0, only)
+        x = df[EFFECT_COVARIATE[e]].to_numpy(float)
+        mask = np.ones(len(df), bool) if only is None else np.asarray(only, bool)
+        top = mask & (x >= np.quantile(x[mask], 0.9))
+        z = np.abs(base["sinkage_m"])
+        units = {"sinkage_m": 0.04 * (z + 0.1 * np.nanmedian(z)), "drawbar_pull_N": 0.015 * load,
+                 "motion_resistance_coef": np.full(len(df), 0.004)}
+        sizes.append(max(float(np.median(np.abs(out[q][top] - base[q][top]) / units[q][top])) for q in units))
+    return min(sizes) / sds
 
 
 #: attribution classes: name -> (conditions keywords, truth, magnitude, right (cause, covariate));
@@ -127,27 +185,76 @@ CLASSES = {
     "passes": ({}, "passes", 0.7, ("multi_pass", "pass_number")),
     "wet": ({}, "wet", 1.0, ("moisture_weakening", None)),
     "steep": ({}, "steep", 1.0, ("slope_degradation", "slope_pct")),
+    # effects of 2 noise sd at the covariate's extreme (``SMALL_EFFECTS``), noise declared per row
+    "small_passes": ({"group": 4}, "passes", 1.0, ("multi_pass", "pass_number")),
+    "small_wet": ({"group": 5}, "wet", 1.0, ("moisture_weakening", None)),
+    "slip_sweeps": ({"group": 6, "sweep": "slip"}, "slip_stiffness", 1.0, ("slip_sinkage", "slip")),
+    "two_effects": ({}, "passes+steep", 1.0, (("multi_pass", "slope_degradation"), None)),
+    "one_soil": ({}, "passes", 1.0, ("multi_pass", "pass_number")),
+    "control_outliers": ({}, "none", 1.0, (("none", "unexplained"), None)),
 }
 #: classes whose truth is no catalogued mechanism: naming one is a wrong cause
-NO_MECHANISM = ("control", "control_confounded", "global_bias", "outside_tire_pressure", "outside_temperature")
+NO_MECHANISM = ("control", "control_confounded", "global_bias", "outside_tire_pressure", "outside_temperature",
+                "control_outliers")
+#: the classes of small effects: rows, noise sd of the effect at its covariate's extreme, the soil class
+#: the effect is confined to, gross outliers, validate steps. Their noise is declared (``_sd`` columns).
+SMALL_EFFECTS = {
+    "small_passes": {"n": 48, "sds": 2.0},
+    "small_wet": {"n": 60, "sds": 2.0},
+    "slip_sweeps": {"n": 60, "sds": 2.0},
+    "two_effects": {"n": 160, "sds": 2.0, "steps": 2},
+    "one_soil": {"n": 160, "sds": 2.0, "only_uscs": "CL"},
+    "control_outliers": {"n": 160, "outliers": 4},
+}
+
+
+def steps_of(name) -> int:
+    """The ``--steps`` a class is validated with."""
+    return SMALL_EFFECTS.get(name, {}).get("steps", 1)
 
 
 def make_class(name, seed, db, n=160, noise=0.75):
-    """The measurement table of one class for one seed (160 rows, 3 % sinkage noise)."""
+    """The measurement table of one class for one seed (160 rows, 3 % sinkage noise; the classes
+    of ``SMALL_EFFECTS`` as they say, with 4 gross outliers in ``control_outliers``: sinkage x 1.8
+    and drawbar pull off by 30 % of the load)."""
     kw, effect, mag, _ = CLASSES[name]
-    return hidden_truth(conditions(n, seed, **kw), db, effect, magnitude=mag, noise=noise, seed=seed + 1000)
+    extra = SMALL_EFFECTS.get(name)
+    if extra is None:
+        return hidden_truth(conditions(n, seed, **kw), db, effect, magnitude=mag, noise=noise, seed=seed + 1000)
+    df = conditions(extra["n"], seed, **kw)
+    only = (df["uscs"] == extra["only_uscs"]).to_numpy() if "only_uscs" in extra else None
+    if "sds" in extra:
+        noise = noise_for_sd(df, db, effect, extra["sds"], only)
+    out = hidden_truth(df, db, effect, magnitude=mag, noise=noise, seed=seed + 1000, sd_columns=True, only=only)
+    k = extra.get("outliers", 0)
+    if k:
+        rng = np.random.default_rng(seed + 2000)
+        rows = rng.choice(len(out), k, replace=False)
+        out.loc[rows, "sinkage_m"] *= 1.8
+        out.loc[rows, "drawbar_pull_N"] += 0.3 * out.loc[rows, "load_N"] * rng.choice([-1.0, 1.0], k)
+    return out
 
 
-def judge(name, finding) -> str:
+def judge(name, finding, steps=None) -> str:
     """'right', 'wrong' or 'honest'.
 
     Wrong: a named mechanism that is not the truth's, or any named cause on a control (noise
-    only). Honest: ``none``, ``unexplained``, ``ambiguous``, the right mechanism on another of its
-    covariates, or ``calibration`` where the truth has a mean offset besides its structure (every
-    truth but the controls').
+    only; for ``control_outliers`` a mechanism or a calibration). Honest: ``none``,
+    ``unexplained``, ``ambiguous``, the right mechanism on another of its covariates, or
+    ``calibration`` where the truth has a mean offset besides its structure (every truth but the
+    controls'). A class whose right answer is several mechanisms (two effects at once) is right
+    when its ``steps`` (the findings of ``validate --steps``) name them all, in any order.
     """
     cause, covariate = CLASSES[name][3]
     got = finding["cause"]
+    if name == "control_outliers":
+        return "right" if got in cause else "wrong"
+    if isinstance(cause, tuple):
+        named = [st["cause"] for st in (steps or [finding])]
+        mechs = [c for c in named if c not in ("none", "unexplained", "ambiguous", "calibration")]
+        if any(c not in cause for c in mechs):
+            return "wrong"
+        return "right" if set(cause) <= set(mechs) else "honest"
     if got == cause and (covariate is None or finding.get("covariate") == covariate):
         return "right"
     if name.startswith("control"):

@@ -320,6 +320,42 @@ class Fitter:
         B = fit.basis.matrix(soil, x)
         return self.predict(rows, ext, B @ fit.gamma_k, B @ fit.gamma_s)
 
+    def _stacked(self, res, rows):
+        """Normalised predictions (the weights the fits use), quantities x rows."""
+        return np.stack([np.asarray(res[q], float) * self.weights[q][rows] for q in self.qs])
+
+    def directions(self, fit: Fit, rows):
+        """The calibrated state of ``fit`` on ``rows`` and the model's response there: normalised
+        residuals (quantities x rows), and the responses to the log stiffness and log strength
+        fields and to each parameter of a mechanism ``Term`` (``mechanism_directions``)."""
+        x = self.cov[fit.term.flex_covariate][rows] if fit.term.flex_covariate else np.zeros(int(rows.sum()))
+        soil = self.soil[rows] if self.soil is not None and fit.basis.soils else None
+        B = fit.basis.matrix(soil, x)
+        lk, ls = B @ fit.gamma_k, B @ fit.gamma_s
+        ext = fit.extension()
+        p0 = self._stacked(self.predict(rows, ext, lk, ls), rows)
+        jk = (self._stacked(self.predict(rows, ext, lk + FD_STEP, ls), rows) - p0) / FD_STEP
+        js = (self._stacked(self.predict(rows, ext, lk, ls + FD_STEP), rows) - p0) / FD_STEP
+        meas = np.stack([self.setup.measured[q][rows] * self.weights[q][rows] for q in self.qs])
+        state = {"lk": lk, "ls": ls, "p0": p0}
+        return p0 - meas, np.stack([jk, js], axis=-1), state
+
+    def mechanism_directions(self, term: Term, rows, state):
+        """Response of the normalised predictions to each parameter of ``term``'s mechanism, at its
+        initial values, on the calibrated state (quantities x rows x parameters)."""
+        names, bounds, init = term.form()
+        base = [{"name": term.mech.name, "parameters": dict(zip(names, map(float, init)))}]
+        p0 = self._stacked(self.predict(rows, base, state["lk"], state["ls"]), rows)
+        cols = []
+        for j, nm in enumerate(names):
+            h = FD_STEP * max(bounds[j][1] - bounds[j][0], 1e-3)
+            par = dict(zip(names, map(float, init)))
+            par[nm] = par[nm] + h if par[nm] + h <= bounds[j][1] else par[nm] - h
+            ext = [{"name": term.mech.name, "parameters": par}]
+            cols.append((self._stacked(self.predict(rows, ext, state["lk"], state["ls"]), rows) - p0)
+                        / (par[nm] - init[j]))
+        return np.stack(cols, axis=-1)
+
     def heldout(self, term: Term, folds, k):
         """Held-out predictions of every measured quantity, each fold from a fit on the others."""
         n = len(self.setup.df)

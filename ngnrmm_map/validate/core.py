@@ -148,3 +148,22 @@ def extension_specs(result) -> list:
     if ext["name"] == "empirical":
         return out + list(ext["parameters"]["corrections"])
     return out + [{"name": ext["name"], "parameters": ext["parameters"]}]
+
+
+#: causes after which nothing named is left to build on (``validate --steps`` stops)
+FINAL_CAUSES = ("none", "unexplained", "ambiguous", "calibration")
+
+
+def validate_steps(df: pd.DataFrame, steps=1, options: ModelOptions = ModelOptions(), **kw):
+    """:func:`validate_frame` repeated up to ``steps`` times, each time on the model extended by
+    the previous finding's calibration and extension, until a finding of ``FINAL_CAUSES``;
+    returns the lists of results and plot data."""
+    results, plots = [], []
+    for _ in range(max(1, steps)):
+        r, pl = validate_frame(df, options=options, **kw)
+        results.append(r)
+        plots.append(pl)
+        if r["finding"]["cause"] in FINAL_CAUSES:
+            break
+        options = options.model_copy(update={"extensions": list(options.extensions) + extension_specs(r)})
+    return results, plots

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ..physics.extensions import CATALOGUE, NOT_MECHANISMS, hinge_eval
+from ..physics.extensions import CATALOGUE, NOT_MECHANISMS, hinge_design, hinge_eval
 from .attribution import Fitter, Term, paired_max_p, paired_p
-from .diagnose import fit_hinge
+from .diagnose import _knots, fit_hinge
 from .noise import misfit_text
 from .scoring import ALPHA, MECHANISM_SHARE, MIN_GAIN, MIN_ROWS, Setup, empirical_model, score
-from .within import within_group_test
+from .within import MIN_WITHIN_SHARE, WithinTest, within_share
 
 
 def bootstrap(setup: Setup, cov: dict, term: Term, n_boot, seed):
@@ -86,6 +86,44 @@ def _pct(v):
     return f"{100 * v:.0f}%"
 
 
+#: knots of the flexible term's basis in the within-group test (a straight line and one bend: the
+#: test looks for structure inside groups of a few rows, where more shape only costs power)
+WITHIN_KNOTS = 1
+
+
+def flexible_directions(fields, x):
+    """Directions of a covariate's flexible term: the stiffness and strength responses
+    (quantities x rows x 2) times a piecewise-linear basis of x without its constant (the
+    calibration's), zero where x is missing."""
+    ok = np.isfinite(x)
+    m, s = float(np.mean(x[ok])), float(np.std(x[ok])) or 1.0
+    h = hinge_design(np.where(ok, x, m), m, s, _knots((x[ok] - m) / s, most=WITHIN_KNOTS))[:, 1:]
+    h[~ok] = 0.0
+    return np.concatenate([fields[..., :1] * h[None], fields[..., 1:] * h[None]], axis=-1)
+
+
+#: |Spearman rho| from which two significant covariates are rival readings of one structure
+RIVAL_RHO = 0.3
+
+
+def rank_correlation(a, b) -> float:
+    """|Spearman rho| of two covariates over the rows where both are finite (0 if either is constant)."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3:
+        return 0.0
+    ra, rb = pd.Series(a[ok]).rank().to_numpy(), pd.Series(b[ok]).rank().to_numpy()
+    if np.std(ra) == 0 or np.std(rb) == 0:
+        return 0.0
+    return float(abs(np.corrcoef(ra, rb)[0, 1]))
+
+
+def _mech_within(c) -> str:
+    if c.get("p_within") is None:
+        return ""
+    return (f"; within groups it explains {_pct(c['within_gain'])} of the residual variance beyond chance "
+            f"(within-group permutation p = {c['p_within']:.2g})")
+
+
 def _evidence(f) -> str:
     """The two tests of a scanned covariate, in words."""
     w = (f"within-group permutation p = {f['p_within']:.2g}, chance-corrected within-group gain "
@@ -128,11 +166,16 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     # within-group evidence for the covariates that vary inside the groups (module ``within``);
     # with both families tested, each is held at ALPHA / 2 (Bonferroni), so the family-wise
     # error of the scan stays ALPHA
-    within = {}
-    if setup.groups is not None and names:
-        resid = {q: (cal_held[q] - setup.measured[q]) * fitter.weights[q] for q in fitter.qs}
-        within = within_group_test(resid, {c: scan_cov[c] for c in names}, setup.groups, n_perm=n_draw,
-                                   seed=seed + 4)
+    within, wtest = {}, None
+    inside = [c for c in names if setup.groups is not None and within_share(scan_cov[c], setup.groups) >= MIN_WITHIN_SHARE]
+    if inside:
+        cal_all = fitter.calibration(all_rows)
+        resid, fields, state = fitter.directions(cal_all, all_rows)
+        soils = cal_all.basis.soils
+        nuisance = fields if not soils else np.concatenate(
+            [fields * (fitter.soil == sl).astype(float)[None, :, None] for sl in soils], axis=-1)
+        wtest = WithinTest(resid, nuisance, setup.groups, n_perm=n_draw, seed=seed + 4)
+        within = wtest.family({c: flexible_directions(fields, scan_cov[c]) for c in inside})
     tests = 2 if within else 1
     for c, p in zip(names, pvals):
         flex[c]["p_groups"] = float(p)
@@ -224,7 +267,10 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     family = [best]
     either = False          # mechanisms on either covariate of the family may compete
     nested_note = ""
-    if second and p12 >= ALPHA:
+    # two covariates that vary independently of each other are two effects, not rival readings of
+    # one: the best is named now, the other is left to the next step (``--steps``)
+    rivals = bool(second) and rank_correlation(cov[best], cov[second]) >= RIVAL_RHO
+    if rivals and p12 >= ALPHA:
         family = [best, second]
         # only a covariate the model derives from the conditions (sinkage ratio, saturation, |slip|)
         # counts as the coarser reading of a condition it is a function of
@@ -246,8 +292,26 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                 (len(family) == 1 or either or all(f in CATALOGUE[c["name"]].covariates for f in family))]
     gain_flex = max(flex[f]["gain"] for f in family)
     best = family[0] if len(family) == 1 else best
-    ok = [c for c in eligible if c["heldout_gain"] >= MIN_GAIN and c["p_value"] < ALPHA
-          and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex]
+    # within-group evidence of each eligible mechanism on a covariate that varies inside groups
+    w_elig = [c for c in eligible if flex.get(c["covariate"], {}).get("p_within") is not None] if wtest else []
+    if w_elig:
+        wm = wtest.family({i: fitter.mechanism_directions(c["_term"], all_rows, state) for i, c in enumerate(w_elig)})
+        for i, c in enumerate(w_elig):
+            c["p_within"], c["within_gain"] = wm[i]["p_value"], wm[i]["within_gain"]
+    w_ids = {id(c) for c in w_elig}
+    for c in candidates:
+        if id(c) in w_ids:
+            fx = flex[c["covariate"]]
+            by_groups = c["heldout_gain"] >= MIN_GAIN and 2 * c["p_value"] < ALPHA \
+                and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex
+            by_within = c["within_gain"] >= MIN_GAIN and 2 * c["p_within"] < ALPHA \
+                and c["within_gain"] >= MECHANISM_SHARE * fx["within_gain"]
+            c["route"] = "groups" if by_groups else "within" if by_within else None
+        else:
+            c["route"] = "groups" if (c["heldout_gain"] >= MIN_GAIN and c["p_value"] < ALPHA
+                                      and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex) else None
+    result["candidates"] = [{k2: v for k2, v in c.items() if not k2.startswith("_")} for c in candidates]
+    ok = [c for c in eligible if c["route"]]
     if ok:
         c = ok[0]
         mech = CATALOGUE[c["name"]]
@@ -265,7 +329,8 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                f"Residuals follow {c['covariate']}: a flexible stiffness/strength term on it gains "
                f"{_pct(flex[c['covariate']]['gain'] if c['covariate'] in flex else gain_flex)} held out over the "
                f"calibrated model{other}. The {mech.name} term{used} ({mech.doc}) gains "
-               f"{_pct(c['heldout_gain'])} (p = {c['p_value']:.3g}) ({mech.reference}).{nested_note}{cal_note()}",
+               f"{_pct(c['heldout_gain'])} on held-out groups (p = {c['p_value']:.3g}){_mech_within(c)} "
+               f"({mech.reference}).{nested_note}{cal_note()}",
                {"name": mech.name, "covariate": c["covariate"], "parameters": fit.params, "parameter_ci": ci,
                 "reference": mech.reference, "doc": mech.doc}, c["per_quantity"], c["_held"])
         return

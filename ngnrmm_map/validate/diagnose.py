@@ -31,12 +31,25 @@ def make_folds(n, k, groups=None, seed=0):
     return rng.permutation(f), k
 
 
-def _knots(xs):
+#: rows a piecewise-linear basis needs for one knot (at the median) and for three (at the quartiles):
+#: a small table gets a straight line, so that its flexible terms do not spend its few rows on shape
+KNOT_ROWS = (40, 100)
+
+
+def _knots(xs, most=3):
+    """Knots of the hinge basis of the (standardised) covariate values ``xs``: none below
+    ``KNOT_ROWS[0]`` values, the median below ``KNOT_ROWS[1]``, else the quartiles (at most
+    ``most``); a covariate of few distinct values has its interior values as knots where that
+    many are allowed."""
     u = np.unique(xs)
-    if len(u) <= 2:
+    most = min(most, 0 if len(xs) < KNOT_ROWS[0] else 1 if len(xs) < KNOT_ROWS[1] else 3)
+    if len(u) <= 2 or most == 0:
         return np.array([])
-    if len(u) <= 5:
+    if len(u) - 2 <= most:
         return u[1:-1]
+    if most == 1:
+        mid = u[(u > u[0]) & (u < u[-1])]
+        return np.array([mid[np.argmin(np.abs(mid - np.median(xs)))]])
     return np.quantile(xs, [0.25, 0.5, 0.75])
 
 

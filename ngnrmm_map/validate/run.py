@@ -13,7 +13,7 @@ from ..io.folder import ResultFolder
 from ..io.verify import writing
 from ..soil.database import SoilDatabase
 from ..table import default_config_path, read_table
-from .core import extension_specs, validate_frame
+from .core import extension_specs, validate_steps
 from .report import write_report
 
 #: Significant digits of the numbers validate writes (JSON, extended model): reruns on the same
@@ -91,14 +91,7 @@ def _analyse(src, database, vehicles_dir, model_config, steps, **kw):
         db = SoilDatabase.from_csv(dbp)
     vdir = Path(vehicles_dir) if vehicles_dir else default_config_path("vehicles")
     base_options = options
-    step_results, plots = [], []
-    for _ in range(max(1, steps)):
-        r, pl = validate_frame(df, db=db, vehicles_dir=vdir, options=options, source=str(src), **kw)
-        step_results.append(r)
-        plots.append(pl)
-        if r["finding"]["cause"] in ("none", "unexplained", "ambiguous", "calibration"):
-            break
-        options = options.model_copy(update={"extensions": list(options.extensions) + extension_specs(r)})
+    step_results, plots = validate_steps(df, steps, db=db, vehicles_dir=vdir, options=options, source=str(src), **kw)
     result, plot = dict(step_results[0]), plots[0]
     if steps > 1:
         result["steps"] = [{"finding": r["finding"], "calibration": r.get("calibration"), "extension": r["extension"],

@@ -6,36 +6,39 @@ group better; with G groups it has 2^G sign patterns, so with 5 groups no p-valu
 1/32, and a family-wise p over several covariates hardly below 0.2, however clear the trend inside
 every group. This test uses the variation inside the groups instead.
 
-Statistic (per covariate x and measured quantity q): the residual r of the calibrated model (on the
-normalised scale the fits use) and a piecewise-linear basis of x (hinge, knots at the quartiles),
-both centred within groups; T_q = r' X (X'X)^-1 X' r / r'r, the share of the within-group residual
-variance that x explains. T = sum over the quantities.
+It is a score test through the model. r are the normalised residuals of the calibrated model
+(all continuous quantities stacked, the weights the fits use). A term moves the predictions along
+its directions Z: for a covariate's flexible term, the response of every quantity to the log
+stiffness and log strength multipliers (J_k, J_s, finite differences at the calibrated state)
+times a piecewise-linear basis of x (hinge, knots as ``diagnose``); for a catalogue mechanism, the
+response to its own parameters at their initial values. The nuisance N is the calibration's two
+directions. Everything is centred within (group, quantity), so group levels never count. The
+statistic is the share of the within-group residual variance the term's directions add:
+T = (|P[N,Z] r|^2 - |P[N] r|^2) / (|r|^2 - |P[N] r|^2).
 
-Null: within every group, the residuals do not depend on x, so x is exchangeable within groups
-(restricted permutations, Anderson & ter Braak 2003, "Permutation tests for multi-factorial analysis
-of variance", J. Stat. Comput. Simul. 73: 85-113). x is permuted within groups, the same
-permutation applied to every covariate, and the family-wise p of each covariate compares its T
-with the null of the largest T over the covariates (Westfall & Young 1993 max-T), as the sign-flip
-scan does.
+Null: the residuals of the calibrated model are exchangeable within groups. They are permuted
+within groups, the same permutation for every quantity and every term, and the statistic
+recomputed (Freedman & Lane 1983, "A nonstochastic interpretation of reported significance
+levels", J. Bus. Econ. Stat. 1: 292-298; within blocks: Anderson & ter Braak 2003, J. Stat.
+Comput. Simul. 73: 85-113). The family-wise p of each term compares its own p with the null of the
+smallest permutation p over the terms (Westfall & Young 1993 min-P).
 
-The test applies to the covariates whose within-group share of variance is at least
-``MIN_WITHIN_SHARE``; a covariate constant within groups (a load per group) has no within-group
-evidence and is judged by the sign-flip test alone. ``within_gain`` is the chance-corrected T:
-(T - mean null T) / (n_quantities - mean null T).
+A quantity missing on a row contributes a zero residual there (permutations may move a zero
+onto a measured row: the test is then slightly conservative).
+
+A covariate whose within-group share of variance is below ``MIN_WITHIN_SHARE`` (a load set per
+group) has no within-group evidence and is judged by the sign-flip test alone. ``within_gain`` is
+the chance-corrected T: (T - mean null T) / (1 - mean null T).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..physics.extensions import hinge_design
-from .diagnose import _knots
-
 #: within-group share of a covariate's variance below which it has no within-group evidence
 MIN_WITHIN_SHARE = 0.05
-RIDGE = 1e-9
-#: cells of the permuted design held at once (memory bound of the batched solve)
-BLOCK_CELLS = 4_000_000
+#: rows x permutations held at once in the batched projections
+BLOCK = 2_000_000
 
 
 def within_share(x, groups) -> float:
@@ -43,82 +46,112 @@ def within_share(x, groups) -> float:
     ok = np.isfinite(x)
     if ok.sum() < 2:
         return 0.0
-    _, inv = np.unique(groups[ok], return_inverse=True)
+    _, inv = np.unique(np.asarray(groups)[ok], return_inverse=True)
     v = x[ok]
     mean = np.bincount(inv, weights=v) / np.bincount(inv)
     tot = float(np.sum((v - v.mean()) ** 2))
     return float(np.sum((v - mean[inv]) ** 2) / tot) if tot > 0 else 0.0
 
 
-def _centre(a, inv, ng):
-    """Columns of ``a`` (rows x k, or rows x perms x k) minus their group means."""
-    cnt = np.bincount(inv, minlength=ng).astype(float)
-    flat = a.reshape(a.shape[0], -1)
-    sums = np.zeros((ng, flat.shape[1]))
-    np.add.at(sums, inv, flat)
-    return a - (sums / np.maximum(cnt, 1)[:, None])[inv].reshape(a.shape)
-
-
-def _within_perm(inv, seed, b):
-    """Permutation ``b`` of the rows, within the groups ``inv``: position i takes the row
-    ``perm[i]``, of the same group. Keyed by (seed, b), so that every covariate's subset of usable
-    rows is permuted by the same random keys."""
+def within_perm(inv, seed, b):
+    """Permutation ``b`` of the rows within the groups ``inv``: position i takes row ``perm[i]``,
+    of the same group; keyed by (seed, b), so it can be recomputed."""
     key = np.random.default_rng([seed, b]).random(len(inv))
     perm = np.empty(len(inv), dtype=np.int64)
     perm[np.argsort(inv, kind="stable")] = np.lexsort((key, inv))
     return perm
 
 
-def _stat(r, inv, ng, H):
-    """T of residual ``r`` (rows) against designs ``H`` (perms x rows x k), per permutation."""
-    rc = _centre(r[:, None], inv, ng)[:, 0]
-    den = float(rc @ rc)
-    if den <= 0:
-        return np.zeros(H.shape[0])
-    Xc = _centre(np.transpose(H, (1, 0, 2)), inv, ng).transpose(1, 0, 2)     # perms x rows x k
-    A = np.einsum("bik,bil->bkl", Xc, Xc) + RIDGE * np.eye(H.shape[2])[None]
-    v = np.einsum("bik,i->bk", Xc, rc)
-    return np.einsum("bk,bk->b", v, np.linalg.solve(A, v[..., None])[..., 0]) / den
+class WithinTest:
+    """The within-group score test of terms against one calibrated model.
 
+    ``r``: residuals, quantities x rows (NaN: not measured); ``nuisance``: directions of the
+    calibration, quantities x rows x k0; ``groups``: the group of each row.
+    """
 
-def within_group_test(residuals: dict, covariates: dict, groups, n_perm=199, seed=0) -> dict:
-    """Within-group T, family-wise p and chance-corrected gain of every covariate that varies
-    within groups: {name: {"T", "p_value", "within_gain", "share"}} (empty when none does)."""
-    groups = np.asarray(groups)
-    names = [c for c, x in covariates.items() if within_share(np.asarray(x, float), groups) >= MIN_WITHIN_SHARE]
-    if not names:
-        return {}
-    uniq, inv_all = np.unique(groups, return_inverse=True)
-    ng = len(uniq)
-    obs = {c: 0.0 for c in names}
-    null = {c: np.zeros(n_perm) for c in names}
-    for c in names:
-        x = np.asarray(covariates[c], float)
-        for r in residuals.values():
-            # rows whose residual or x is missing stay out; x is permuted among the usable rows
-            # of each group, by the same keys for every covariate
-            ok = np.isfinite(r) & np.isfinite(x)
-            if ok.sum() < 4:
-                continue
-            xs, rs, inv = x[ok], r[ok], inv_all[ok]
-            m, s = float(xs.mean()), float(xs.std()) or 1.0
-            knots = _knots((xs - m) / s)
+    def __init__(self, r, nuisance, groups, n_perm=199, seed=0):
+        r = np.asarray(r, float)
+        self.ok = np.isfinite(r)
+        _, self.inv = np.unique(np.asarray(groups).astype(str), return_inverse=True)
+        self.ng = int(self.inv.max()) + 1
+        self.r = self._centre(np.where(self.ok, r, 0.0)[..., None])[..., 0]
+        self.qn = self._basis(nuisance)
+        self.n_perm, self.seed = n_perm, seed
+        self._perms = np.stack([within_perm(self.inv, seed, b) for b in range(n_perm)]) if n_perm else None
 
-            def basis(v):
-                return hinge_design(v, m, s, knots)[..., 1:]
+    def _centre(self, a):
+        """``a`` (quantities x rows x k), zero where not measured, minus its (group, quantity) means
+        over the measured rows."""
+        a = np.where(self.ok[..., None], np.nan_to_num(np.asarray(a, float)), 0.0)
+        cnt = np.stack([np.bincount(self.inv, weights=m.astype(float), minlength=self.ng) for m in self.ok])
+        out = np.empty_like(a)
+        for q in range(a.shape[0]):
+            sums = np.zeros((self.ng, a.shape[2]))
+            np.add.at(sums, self.inv, a[q])
+            out[q] = a[q] - (sums / np.maximum(cnt[q], 1)[:, None])[self.inv]
+        return np.where(self.ok[..., None], out, 0.0)
 
-            obs[c] += float(_stat(rs, inv, ng, basis(xs)[None])[0])
-            per = max(1, BLOCK_CELLS // max(1, len(xs) * (1 + len(knots))))
-            for b0 in range(0, n_perm, per):
-                bs = range(b0, min(n_perm, b0 + per))
-                idx = np.stack([_within_perm(inv, seed, b) for b in bs])
-                null[c][b0:b0 + len(bs)] += _stat(rs, inv, ng, basis(xs[idx]))
-    nq = max(1, len(residuals))
-    mx = np.max(np.stack([null[c] for c in names]), axis=0)
-    out = {}
-    for c in names:
-        mean0 = float(np.mean(null[c]))
-        p = (1 + int(np.sum(mx >= obs[c] - 1e-12))) / (n_perm + 1)
-        out[c] = {"T": obs[c], "p_value": float(p), "share": within_share(np.asarray(covariates[c], float), groups),
-                  "within_gain": float((obs[c] - mean0) / max(nq - mean0, 1e-12))}
-    return out
+    def _basis(self, Z):
+        """Orthonormal basis of the centred directions ``Z`` (stacked over quantities)."""
+        if Z is None or Z.shape[-1] == 0:
+            return np.zeros((self.r.size, 0))
+        Zc = self._centre(Z).reshape(self.r.size, -1)
+        u, s, _ = np.linalg.svd(Zc, full_matrices=False)
+        return u[:, s > 1e-9 * max(float(s.max()), 1e-300)] if s.size else u[:, :0]
+
+    def _t(self, R, qa):
+        """T of the residual columns R (stacked rows x perms) for the alternative basis ``qa``."""
+        tot = np.einsum("ib,ib->b", R, R)
+        pn = self.qn.T @ R
+        pa = qa.T @ R
+        null = np.einsum("kb,kb->b", pn, pn)
+        full = null + np.einsum("kb,kb->b", pa, pa)
+        return np.where(tot - null > 0, (full - null) / np.maximum(tot - null, 1e-300), 0.0)
+
+    def statistics(self, terms: dict) -> dict:
+        """{name: (T observed, null T per permutation)} for ``terms`` {name: directions Z}."""
+        out = {}
+        nq, n = self.r.shape
+        per = max(1, BLOCK // max(1, nq * n))
+        for name, Z in terms.items():
+            qz = self._basis(Z)
+            # the term's own part, orthogonal to the nuisance
+            qa = qz - self.qn @ (self.qn.T @ qz)
+            if qa.size:
+                u, s, _ = np.linalg.svd(qa, full_matrices=False)
+                qa = u[:, s > 1e-6]
+            obs = float(self._t(self.r.reshape(-1, 1), qa)[0]) if qa.size else 0.0
+            null = np.zeros(self.n_perm)
+            if qa.size:
+                for b0 in range(0, self.n_perm, per):
+                    pb = self._perms[b0:b0 + per]
+                    R = np.concatenate([self.r[q][pb].T for q in range(nq)], axis=0)
+                    null[b0:b0 + len(pb)] = self._t(R, qa)
+            out[name] = (obs, null)
+        return out
+
+    def family(self, terms: dict) -> dict:
+        """Family-wise p and chance-corrected gain of each term: {name: {"T", "p_value",
+        "within_gain"}}.
+
+        The terms' T have different null scales (a covariate with more distinct values gets a
+        knot more), so each is first turned into its own permutation p, and the family-wise p of a
+        term is the share of permutations whose smallest p over the terms is at most the term's
+        (Westfall & Young 1993 min-P, the same permutations for every term)."""
+        st = self.statistics(terms)
+        if not st:
+            return {}
+        b = self.n_perm
+        marg = {}
+        for name, (obs, null) in st.items():
+            allv = np.concatenate([[obs], null])
+            # p of every value (observed first) against the permutation distribution of its own term
+            marg[name] = (1 + np.sum(null[None, :] >= allv[:, None] - 1e-12, axis=1)) / (b + 1)
+        minp = np.min(np.stack([m[1:] for m in marg.values()]), axis=0)
+        out = {}
+        for name, (obs, null) in st.items():
+            mean0 = float(np.mean(null))
+            p_obs = marg[name][0]
+            out[name] = {"T": obs, "p_value": float((1 + np.sum(minp <= p_obs + 1e-12)) / (b + 1)),
+                         "within_gain": float((obs - mean0) / max(1.0 - mean0, 1e-12))}
+        return out
