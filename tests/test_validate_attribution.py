@@ -60,7 +60,7 @@ def test_attribution_class(name, seed):
     if name == "moisture_no_density":
         assert "dry_density_g_cm3" not in df.columns
         assert "threshold_pct" in r["extension"]["parameters"] and "no dry density" in f["summary"]
-    if f["cause"] == "unexplained":
+    if f["cause"] == "unexplained" and covariate:
         assert "follow " + covariate in f["summary"]
 
 

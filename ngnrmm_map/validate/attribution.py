@@ -36,7 +36,7 @@ from ..physics.extensions import FIELD_K, FIELD_SHEAR, Mechanism, hinge_design
 from ..table import SOIL_PARAM_COLUMNS, PreparedRows, evaluate_prepared
 from .diagnose import _knots
 from .paired import paired_max_p, paired_p  # noqa: F401
-from .scoring import RELATIVE
+from .scoring import RELATIVE, diagnostic_scale
 
 #: log-multiplier range of the per-row field (a factor of e^4 ~ 55 either way)
 FIELD_LIMIT = 4.0
@@ -192,6 +192,23 @@ def residual_weights(setup) -> dict:
     return out
 
 
+def predict_fields(setup, rows, extensions, log_k=None, log_s=None) -> dict:
+    """Predictions of ``setup``'s ``rows`` with ``extensions`` and, if given, per-row log stiffness
+    and log strength multiplier fields (the calibration and flexible terms)."""
+    if log_k is None:
+        res, _ = setup.predict(rows, extensions)
+        return res
+    prep = setup.prepared(rows)
+    groups = []
+    for m, gear, soil, grade, slip, c in prep.groups:
+        c = {**c, FIELD_K: np.clip(log_k, -FIELD_LIMIT, FIELD_LIMIT)[m],
+             FIELD_SHEAR: np.clip(log_s, -FIELD_LIMIT, FIELD_LIMIT)[m]}
+        groups.append((m, gear, soil, grade, slip, c))
+    res, _ = evaluate_prepared(PreparedRows(prep.n, groups),
+                               list(setup.options.extensions) + list(extensions) + [FIELD_TERM])
+    return res
+
+
 class Fitter:
     """Fits and predicts terms on row subsets of a ``scoring.Setup``."""
 
@@ -205,18 +222,7 @@ class Fitter:
 
     # ---------------------------------------------------------------- evaluation
     def predict(self, rows, extensions, log_k=None, log_s=None):
-        if log_k is None:
-            res, _ = self.setup.predict(rows, extensions)
-            return res
-        prep = self.setup.prepared(rows)
-        groups = []
-        for m, gear, soil, grade, slip, c in prep.groups:
-            c = {**c, FIELD_K: np.clip(log_k, -FIELD_LIMIT, FIELD_LIMIT)[m],
-                 FIELD_SHEAR: np.clip(log_s, -FIELD_LIMIT, FIELD_LIMIT)[m]}
-            groups.append((m, gear, soil, grade, slip, c))
-        res, _ = evaluate_prepared(PreparedRows(prep.n, groups),
-                                   list(self.setup.options.extensions) + list(extensions) + [FIELD_TERM])
-        return res
+        return predict_fields(self.setup, rows, extensions, log_k, log_s)
 
     def _resid(self, rows, res):
         parts = []
@@ -320,24 +326,37 @@ class Fitter:
         B = fit.basis.matrix(soil, x)
         return self.predict(rows, ext, B @ fit.gamma_k, B @ fit.gamma_s)
 
-    def _stacked(self, res, rows):
-        """Normalised predictions (the weights the fits use), quantities x rows."""
-        return np.stack([np.asarray(res[q], float) * self.weights[q][rows] for q in self.qs])
+    def _stacked(self, res, rows, scale):
+        """Predictions on the noise scale ``scale`` (quantity -> per-row divisor), quantities x rows."""
+        return np.stack([np.asarray(res[q], float) / scale[q] for q in self.qs])
 
     def directions(self, fit: Fit, rows):
-        """The calibrated state of ``fit`` on ``rows`` and the model's response there: normalised
-        residuals (quantities x rows), and the responses to the log stiffness and log strength
-        fields and to each parameter of a mechanism ``Term`` (``mechanism_directions``)."""
+        """The calibrated state of ``fit`` on ``rows`` and the model's response there: residuals
+        (quantities x rows) and the responses to the log stiffness and log strength fields
+        (quantities x rows x 2), and the state for ``mechanism_directions``.
+
+        The scale is the diagnosis's (relative for sinkage, resistance, torque and speed, per unit
+        load for drawbar pull), taken at the calibrated predictions rather than the baseline's, so
+        that the residuals are homoscedastic where the calibrated model is right, whatever the
+        baseline's misfit; each quantity is then scaled to unit RMS."""
         x = self.cov[fit.term.flex_covariate][rows] if fit.term.flex_covariate else np.zeros(int(rows.sum()))
         soil = self.soil[rows] if self.soil is not None and fit.basis.soils else None
         B = fit.basis.matrix(soil, x)
         lk, ls = B @ fit.gamma_k, B @ fit.gamma_s
         ext = fit.extension()
-        p0 = self._stacked(self.predict(rows, ext, lk, ls), rows)
-        jk = (self._stacked(self.predict(rows, ext, lk + FD_STEP, ls), rows) - p0) / FD_STEP
-        js = (self._stacked(self.predict(rows, ext, lk, ls + FD_STEP), rows) - p0) / FD_STEP
-        meas = np.stack([self.setup.measured[q][rows] * self.weights[q][rows] for q in self.qs])
-        state = {"lk": lk, "ls": ls, "p0": p0}
+        raw = self.predict(rows, ext, lk, ls)
+        scale = {}
+        for q in self.qs:
+            d = diagnostic_scale(q, raw)
+            d = np.where(np.isfinite(d) & (d > 0), d, np.nan)
+            r = (self.setup.measured[q][rows] - raw[q]) / d
+            rms = float(np.sqrt(np.nanmean(r * r))) if np.isfinite(r).any() else 1.0
+            scale[q] = d * max(rms, 1e-12)
+        p0 = self._stacked(raw, rows, scale)
+        jk = (self._stacked(self.predict(rows, ext, lk + FD_STEP, ls), rows, scale) - p0) / FD_STEP
+        js = (self._stacked(self.predict(rows, ext, lk, ls + FD_STEP), rows, scale) - p0) / FD_STEP
+        meas = np.stack([self.setup.measured[q][rows] / scale[q] for q in self.qs])
+        state = {"lk": lk, "ls": ls, "p0": p0, "scale": scale}
         return p0 - meas, np.stack([jk, js], axis=-1), state
 
     def mechanism_directions(self, term: Term, rows, state):
@@ -345,14 +364,14 @@ class Fitter:
         initial values, on the calibrated state (quantities x rows x parameters)."""
         names, bounds, init = term.form()
         base = [{"name": term.mech.name, "parameters": dict(zip(names, map(float, init)))}]
-        p0 = self._stacked(self.predict(rows, base, state["lk"], state["ls"]), rows)
+        p0 = self._stacked(self.predict(rows, base, state["lk"], state["ls"]), rows, state["scale"])
         cols = []
         for j, nm in enumerate(names):
             h = FD_STEP * max(bounds[j][1] - bounds[j][0], 1e-3)
             par = dict(zip(names, map(float, init)))
             par[nm] = par[nm] + h if par[nm] + h <= bounds[j][1] else par[nm] - h
             ext = [{"name": term.mech.name, "parameters": par}]
-            cols.append((self._stacked(self.predict(rows, ext, state["lk"], state["ls"]), rows) - p0)
+            cols.append((self._stacked(self.predict(rows, ext, state["lk"], state["ls"]), rows, state["scale"]) - p0)
                         / (par[nm] - init[j]))
         return np.stack(cols, axis=-1)
 

@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import logging
+import time
 from typing import Any
 
 import numpy as np
@@ -71,15 +72,20 @@ def check_enough_data(measured: dict, groups, gcol, folds, n_folds: int, source)
 
 
 def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", options: ModelOptions = ModelOptions(),
-                   n_folds=5, seed=0, n_perm=199, n_boot=50, source="table", noise: dict | None = None):
+                   n_folds=5, seed=0, n_perm=199, n_boot=50, source="table", noise: dict | None = None,
+                   design: dict | None = None):
     """Run the whole validation on a measurement table; returns (result dict, plot data).
 
     ``noise``: {quantity: sd} declared for every row (``--noise``); a ``<quantity>_sd`` column
     declares it per row; otherwise replicates or an assumption (module ``noise``).
+    ``design``: {"rows": N or None, "ranges": {column: (lo, hi)}}: also propose the next
+    experiment (module ``design``), in ``result["design"]`` and ``plot["design_table"]``, within
+    4x the time the validation took.
 
     Raises InputError when a measured column holds text or non-finite values (``go``: other than
     0 and 1), or when the table is too small for the grouped K-fold (:func:`check_enough_data`).
     """
+    t0 = time.monotonic()
     df = check_table(df, source).reset_index(drop=True)
     measured = {q: numeric_column(df, q, source, empty_hint="if not measured") for q in MEASURED if q in df.columns}
     measured = {q: v for q, v in measured.items() if np.isfinite(v).any()}
@@ -124,6 +130,7 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
         raise InputError(f"--noise names {', '.join(unknown)}, which the table does not measure "
                          f"(measured: {', '.join(quantities)})", path=source, layer="--noise")
     nz = noise_model(setup.df, measured, baseline, declared=noise, ids=ID_COLUMNS, source=source)
+    setup.noise = nz
     setup.misfit = misfit(measured, baseline, nz, {q: result["quantities"][q].get("r2") for q in nz}, ALPHA)
     result["noise"] = setup.misfit
 
@@ -133,7 +140,23 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
                     n_perm, nq, ALPHA)
     plot = {"baseline": baseline, "measured": measured, "covariates": cov, "after": None, "structure": structure}
     attribute(result, plot, setup, cov, baseline, folds, k, seed=seed, n_perm=n_perm, n_boot=n_boot)
+    plot["setup"], plot["elapsed_s"], plot["seed"] = setup, time.monotonic() - t0, seed
+    if design is not None:
+        add_design(result, plot, design)
     return result, plot
+
+
+def add_design(result, plot, design: dict):
+    """Propose the next experiment for ``result`` (module ``design``) into ``result["design"]`` and
+    ``plot["design_table"]``, within 4x the time its validation took."""
+    from .attribution import Fitter
+    from .design import propose
+
+    setup, cov = plot["setup"], plot["covariates"]
+    table, report = propose(setup.df, setup, Fitter(setup, cov), cov, result, rows=design.get("rows"),
+                            ranges=design.get("ranges"), seed=plot["seed"], budget_s=4 * plot["elapsed_s"])
+    result["design"] = report
+    plot["design_table"] = table
 
 
 def extension_specs(result) -> list:
@@ -157,10 +180,14 @@ FINAL_CAUSES = ("none", "unexplained", "ambiguous", "calibration")
 def validate_steps(df: pd.DataFrame, steps=1, options: ModelOptions = ModelOptions(), **kw):
     """:func:`validate_frame` repeated up to ``steps`` times, each time on the model extended by
     the previous finding's calibration and extension, until a finding of ``FINAL_CAUSES``;
-    returns the lists of results and plot data."""
+    returns the lists of results and plot data. ``design`` (as :func:`validate_frame`'s) is
+    proposed for the last step's finding."""
     results, plots = [], []
-    for _ in range(max(1, steps)):
+    design = kw.pop("design", None)
+    for i in range(max(1, steps)):
         r, pl = validate_frame(df, options=options, **kw)
+        if design is not None and (i == max(1, steps) - 1 or r["finding"]["cause"] in FINAL_CAUSES):
+            add_design(r, pl, design)
         results.append(r)
         plots.append(pl)
         if r["finding"]["cause"] in FINAL_CAUSES:

@@ -9,8 +9,8 @@ import pandas as pd
 from ..physics.extensions import CATALOGUE, NOT_MECHANISMS, hinge_design, hinge_eval
 from .attribution import Fitter, Term, paired_max_p, paired_p
 from .diagnose import _knots, fit_hinge
-from .noise import misfit_text
-from .scoring import ALPHA, MECHANISM_SHARE, MIN_GAIN, MIN_ROWS, Setup, empirical_model, score
+from .noise import misfit, misfit_text
+from .scoring import ALPHA, MECHANISM_SHARE, MIN_GAIN, MIN_ROWS, Setup, empirical_model, metrics, score
 from .within import MIN_WITHIN_SHARE, WithinTest, within_share
 
 
@@ -115,6 +115,13 @@ def rank_correlation(a, b) -> float:
     if np.std(ra) == 0 or np.std(rb) == 0:
         return 0.0
     return float(abs(np.corrcoef(ra, rb)[0, 1]))
+
+
+def _route_note(f) -> str:
+    """The within-group evidence of a covariate established by it (empty otherwise)."""
+    if not f or f.get("route") != "within":
+        return ""
+    return f" within groups ({_evidence(f)})"
 
 
 def _mech_within(c) -> str:
@@ -223,6 +230,23 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
         return (f" A calibration comes first: k x {p['k_multiplier']:.3g}, shear strength x "
                 f"{p['shear_multiplier']:.3g} (held-out gain {_pct(cal_gain)} over the baseline, p = {cal_p:.3g}).")
 
+    def lead_text():
+        lead = result["covariate_scan"][0] if result["covariate_scan"] else None
+        return (f"The leading covariate is {lead['name']}: held-out gain {_pct(lead['heldout_gain'])}, "
+                f"family-wise p = {lead['p_value']:.2g} ({_evidence(flex[lead['name']])})."
+                if lead else "No covariate could be scanned.")
+
+    def misfit_note():
+        # the calibrated model's held-out residuals against the noise
+        r2 = {q: metrics(setup.measured[q], cal_held[q], q).get("r2") for q in setup.noise}
+        after = misfit(setup.measured, cal_held, setup.noise, r2, ALPHA)
+        result["calibration"]["misfit_after"] = after
+        if not any(v["exceeds"] for v in after.values()):
+            return ""
+        return (f" The calibrated model's held-out residuals still exceed the measurement noise "
+                f"({misfit_text(after)}): the calibration is what generalises, not all there is. {lead_text()} "
+                f"More rows along it would tell (validate --design).")
+
     def finish(cause, covariate, quantities, summary, extension, gain, after, **extra):
         result["finding"] = {"cause": cause, "covariate": covariate, "quantities": quantities,
                              "significant": cause != "none", "summary": summary, **extra}
@@ -237,18 +261,15 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                    f"{result['calibration']['parameters']['k_multiplier']:.3g} and shear strength x "
                    f"{result['calibration']['parameters']['shear_multiplier']:.3g} cut the held-out normalised "
                    f"error by {_pct(cal_gain)} (paired sign-flip test over groups, p = {cal_p:.3g}); no covariate "
-                   f"adds significant held-out structure beyond it, so no mechanism is named.", None, cal_perq,
-                   cal_held)
+                   f"adds significant held-out structure beyond it, so no mechanism is named.{misfit_note()}", None,
+                   cal_perq, cal_held)
         elif any(v["exceeds"] for v in setup.misfit.values()):
             lead = result["covariate_scan"][0] if result["covariate_scan"] else None
-            lead_text = (f"The leading covariate is {lead['name']}: held-out gain {_pct(lead['heldout_gain'])}, "
-                         f"family-wise p = {lead['p_value']:.2g} ({_evidence(flex[lead['name']])})."
-                         if lead else "No covariate could be scanned.")
             finish("unexplained", lead["name"] if lead else None, [q for q, v in setup.misfit.items() if v["exceeds"]],
                    f"The baseline's residuals exceed the measurement noise ({misfit_text(setup.misfit)}), but "
                    f"no term tested here explains them significantly: neither a global recalibration "
                    f"(held-out gain {_pct(cal_gain)}, p = {cal_p:.2g}) nor a flexible term on any covariate. "
-                   f"{lead_text} The model does not stand on these data; more rows along the leading "
+                   f"{lead_text()} The model does not stand on these data; more rows along the leading "
                    f"covariate would tell (validate --design).", None, {}, None, misfit=True)
         else:
             assumed = [q for q, v in setup.misfit.items() if v["source"] == "assumed"]
@@ -293,20 +314,19 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     gain_flex = max(flex[f]["gain"] for f in family)
     best = family[0] if len(family) == 1 else best
     # within-group evidence of each eligible mechanism on a covariate that varies inside groups
-    w_elig = [c for c in eligible if flex.get(c["covariate"], {}).get("p_within") is not None] if wtest else []
+    w_elig = [c for c in eligible if flex.get(c["covariate"], {}).get("route") == "within"] if wtest else []
     if w_elig:
         wm = wtest.family({i: fitter.mechanism_directions(c["_term"], all_rows, state) for i, c in enumerate(w_elig)})
         for i, c in enumerate(w_elig):
             c["p_within"], c["within_gain"] = wm[i]["p_value"], wm[i]["within_gain"]
+    # a mechanism is judged by the test that established its covariate (gatekeeping: the scan has
+    # already held the family-wise error); by the sign-flip test where both did
     w_ids = {id(c) for c in w_elig}
     for c in candidates:
-        if id(c) in w_ids:
-            fx = flex[c["covariate"]]
-            by_groups = c["heldout_gain"] >= MIN_GAIN and 2 * c["p_value"] < ALPHA \
-                and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex
-            by_within = c["within_gain"] >= MIN_GAIN and 2 * c["p_within"] < ALPHA \
-                and c["within_gain"] >= MECHANISM_SHARE * fx["within_gain"]
-            c["route"] = "groups" if by_groups else "within" if by_within else None
+        fx = flex.get(c["covariate"], {})
+        if id(c) in w_ids and fx.get("route") == "within":
+            c["route"] = "within" if (c["within_gain"] >= MIN_GAIN and c["p_within"] < ALPHA
+                                      and c["within_gain"] >= MECHANISM_SHARE * fx["within_gain"]) else None
         else:
             c["route"] = "groups" if (c["heldout_gain"] >= MIN_GAIN and c["p_value"] < ALPHA
                                       and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex) else None
@@ -326,7 +346,8 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
             if c["covariate"] != mech.covariate and mech.covariate not in cov else \
             f" (on {c['covariate']})" if c["covariate"] != mech.covariate else ""
         finish(mech.name, c["covariate"], qs,
-               f"Residuals follow {c['covariate']}: a flexible stiffness/strength term on it gains "
+               f"Residuals follow {c['covariate']}{_route_note(flex.get(c['covariate']))}: a flexible "
+               f"stiffness/strength term on it gains "
                f"{_pct(flex[c['covariate']]['gain'] if c['covariate'] in flex else gain_flex)} held out over the "
                f"calibrated model{other}. The {mech.name} term{used} ({mech.doc}) gains "
                f"{_pct(c['heldout_gain'])} on held-out groups (p = {c['p_value']:.3g}){_mech_within(c)} "

@@ -31,21 +31,14 @@ def make_folds(n, k, groups=None, seed=0):
     return rng.permutation(f), k
 
 
-#: rows a piecewise-linear basis needs for one knot (at the median) and for three (at the quartiles):
-#: a small table gets a straight line, so that its flexible terms do not spend its few rows on shape
-KNOT_ROWS = (40, 100)
-
-
 def _knots(xs, most=3):
-    """Knots of the hinge basis of the (standardised) covariate values ``xs``: none below
-    ``KNOT_ROWS[0]`` values, the median below ``KNOT_ROWS[1]``, else the quartiles (at most
-    ``most``); a covariate of few distinct values has its interior values as knots where that
-    many are allowed."""
+    """Knots of the hinge basis of the (standardised) covariate values ``xs``: the quartiles, or
+    the interior values of a covariate of at most 5 distinct values; ``most`` = 1: the one
+    knot nearest the median."""
     u = np.unique(xs)
-    most = min(most, 0 if len(xs) < KNOT_ROWS[0] else 1 if len(xs) < KNOT_ROWS[1] else 3)
-    if len(u) <= 2 or most == 0:
+    if len(u) <= 2:
         return np.array([])
-    if len(u) - 2 <= most:
+    if len(u) <= 5 and len(u) - 2 <= most:
         return u[1:-1]
     if most == 1:
         mid = u[(u > u[0]) & (u < u[-1])]

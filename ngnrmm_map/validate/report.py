@@ -30,9 +30,25 @@ def write_report(folder: Path, result: dict, plot: dict, title: str = ""):
         t = f"{tc[0]['name']} ({tc[0]['explained_fraction']:.2f}, p={tc[0]['p_value']:.3f})" if tc else "-"
         lines.append(f"| {q} | {m.get('n')} | {_fmt(m.get('rmse'))} | {_fmt(m.get('bias'))} | "
                      f"{_fmt(m.get('r2'), 3)} | {t} |")
+    if result.get("noise"):
+        lines += ["", "## Misfit against the measurement noise", "",
+                  "Chi-square of the baseline's residuals against the noise (a quantity exceeds it at p < 0.05 "
+                  "over the quantities, or, where the noise is only assumed, at R^2 < 0):", "",
+                  "| quantity | noise | chi-square | rows | p | exceeds |", "| --- | --- | --- | --- | --- | --- |"]
+        for q, v in result["noise"].items():
+            lines.append(f"| {q} | {v['description']} | {v['chi2']:.4g} | {v['dof']} | {v['p_value']:.3g} | "
+                         f"{'yes' if v['exceeds'] else 'no'} |")
     f = result["finding"]
     cov = ", ".join(f["covariates"]) if f.get("covariates") else f["covariate"]
     lines += ["", "## Finding", "", f"**{f['cause']}** (covariate: {cov}). {f['summary']}", ""]
+    if result.get("design"):
+        lines += ["## The experiment to run next", "", result["design"].get("summary") or
+                  f"No experiment proposed: {result['design']['reason']}.", ""]
+        if result["design"].get("ladder"):
+            lines += ["| rows | repeats per level | power | false-positive rate |", "| --- | --- | --- | --- |"]
+            lines += [f"| {s['rows']} | {s['repeats']} | {s['power']:.2f} | {s['false_positive_rate']:.2f} |"
+                      for s in result["design"]["ladder"]]
+            lines.append("")
     cal = result.get("calibration")
     lines += ["## 1. Calibration", ""]
     if cal:
@@ -51,9 +67,16 @@ def write_report(folder: Path, result: dict, plot: dict, title: str = ""):
     if result.get("covariate_scan"):
         lines += ["## 2. Covariate", "", "Flexible in-model term per covariate (stiffness and strength multipliers, "
                   "piecewise linear in the covariate), held-out gain over the calibrated model, family-wise p of a "
-                  "paired sign-flip test over groups:", "", "| covariate | held-out gain | p |", "| --- | --- | --- |"]
+                  "paired sign-flip test over groups and, for a covariate that varies within groups, of the "
+                  f"within-group permutation test ({result.get('scan_tests', 'group sign-flip')}); p is the "
+                  "combined, Bonferroni-adjusted value:", "",
+                  "| covariate | held-out gain | p (groups) | within-group gain | p (within) | p |",
+                  "| --- | --- | --- | --- | --- | --- |"]
         for c in result["covariate_scan"]:
-            lines.append(f"| {c['name']} | {100 * c['heldout_gain']:.1f}% | {c['p_value']:.3g} |")
+            wg, pw = c.get("within_gain"), c.get("p_within")
+            lines.append(f"| {c['name']} | {100 * c['heldout_gain']:.1f}% | {c.get('p_groups', c['p_value']):.3g} | "
+                         f"{'-' if wg is None else f'{100 * wg:.1f}%'} | {'-' if pw is None else f'{pw:.3g}'} | "
+                         f"{c['p_value']:.3g} |")
         lines.append("")
     if result.get("candidates"):
         lines += ["## 3. Mechanism", "", "Catalogue terms (each with the calibration nuisance), held-out gain over the "

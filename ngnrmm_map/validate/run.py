@@ -6,7 +6,7 @@ from pathlib import Path
 
 import yaml
 
-from ..atomic import check_output, jsonable, write_json_atomic
+from ..atomic import check_output, jsonable, write_csv_atomic, write_json_atomic
 from ..config import ModelOptions, load_model_options
 from ..errors import InputError
 from ..io.folder import ResultFolder
@@ -26,13 +26,16 @@ REPORT_FILES = ("report.md", "extended_model.yaml", "measured_vs_predicted.png",
 
 
 def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, database=None, vehicles_dir=None,
-                  model_config=None, n_perm=199, n_boot=50, overwrite=False, steps=1) -> dict:
+                  model_config=None, n_perm=199, n_boot=50, overwrite=False, steps=1, noise=None,
+                  design_out=None, design_rows=None, design_ranges=None) -> dict:
     """Validate a measurement file; with ``steps`` > 1 each finding's calibration and extension are
     added to the model and the analysis repeats on what remains (stopping at 'none',
     'unexplained', 'ambiguous' or 'calibration': nothing named is left to build on).
 
     The top-level finding, extension and gain are those of the first step; ``steps`` lists all;
-    the extended model config holds every extension found.
+    the extended model config holds every extension found. ``noise``: {quantity: sd} (``--noise``);
+    ``design_out``: write the next experiment's conditions table there (for the last step's
+    finding), with ``design_rows`` rows and ``design_ranges`` {column: (lo, hi)}.
     """
     src = Path(measured_csv)
     if not src.exists():
@@ -44,12 +47,22 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
     if json_out.resolve() == src.resolve():
         raise InputError("the result JSON would replace the measurements (--json names the input)",
                          path=src, layer="measurements")
+    if design_out is not None:
+        design_out = Path(design_out)
+        if design_out.resolve() in (src.resolve(), json_out.resolve()):
+            raise InputError("the design table would replace the measurements or the result JSON", path=design_out,
+                             layer="--design")
+        if design_out.resolve().parent == report_dir.resolve():
+            raise InputError("write the design table outside the report folder (it is replaced as a whole)",
+                             path=design_out, layer="--design")
+        check_output(design_out, overwrite)
     folder = ResultFolder(report_dir, known=REPORT_FILES, overwrite=overwrite, inputs=[src, model_config, database],
                           what="report")
     with folder:
+        design = {"rows": design_rows, "ranges": design_ranges or {}} if design_out is not None else None
         result, plot, step_results, plots, all_ext, base_options = _analyse(
             src, database, vehicles_dir, model_config, steps, n_folds=n_folds, seed=seed, n_perm=n_perm,
-            n_boot=n_boot)
+            n_boot=n_boot, noise=noise, design=design)
         tmp = folder.stage
         assert tmp is not None
         model_cfg = report_dir / "extended_model.yaml"
@@ -76,6 +89,10 @@ def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, databas
     if not json_in_report:
         with writing(json_out):
             write_json_atomic(json_out, clean)
+    table = plots[-1].get("design_table") if design_out is not None else None
+    if table is not None:
+        with writing(design_out):
+            write_csv_atomic(design_out, table)
     return clean
 
 
@@ -93,6 +110,8 @@ def _analyse(src, database, vehicles_dir, model_config, steps, **kw):
     base_options = options
     step_results, plots = validate_steps(df, steps, db=db, vehicles_dir=vdir, options=options, source=str(src), **kw)
     result, plot = dict(step_results[0]), plots[0]
+    if len(step_results) > 1 and step_results[-1].get("design"):
+        result["design"] = step_results[-1]["design"]
     if steps > 1:
         result["steps"] = [{"finding": r["finding"], "calibration": r.get("calibration"), "extension": r["extension"],
                             "gain": r["gain"], "covariate_scan": r.get("covariate_scan"),

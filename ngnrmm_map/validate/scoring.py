@@ -43,6 +43,8 @@ class Setup:
     scales: dict = field(default_factory=dict)
     #: the baseline's chi-square against the measurement noise per quantity (``noise.misfit``)
     misfit: dict = field(default_factory=dict)
+    #: the measurement noise per quantity (``noise.noise_model``)
+    noise: dict = field(default_factory=dict)
 
     _cache: dict = field(default_factory=dict)
 
@@ -96,14 +98,17 @@ def diagnostic_residual(q, measured, baseline):
     |p|, so near-zero predictions do not blow up); drawbar pull: per unit normal load (a
     coefficient); coefficients, slopes and GO: as they are.
     """
-    p = baseline[q]
-    r = measured - p
+    return (measured - baseline[q]) / diagnostic_scale(q, baseline)
+
+
+def diagnostic_scale(q, pred):
+    """The divisor of :func:`diagnostic_residual` for quantity ``q`` at the predictions ``pred``."""
+    p = np.asarray(pred[q], float)
     if q in RELATIVE:
-        scale = np.abs(p) + 0.1 * np.nanmedian(np.abs(p))
-        return r / scale
+        return np.abs(p) + 0.1 * np.nanmedian(np.abs(p))
     if q == "drawbar_pull_N":
-        return r / baseline["normal_load_N"]
-    return r
+        return np.asarray(pred["normal_load_N"], float)
+    return np.ones_like(p)
 
 
 def derived_covariates(df, baseline, prep):

@@ -33,6 +33,8 @@ the chance-corrected T: (T - mean null T) / (1 - mean null T).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 #: within-group share of a covariate's variance below which it has no within-group evidence
@@ -78,6 +80,14 @@ class WithinTest:
         self.qn = self._basis(nuisance)
         self.n_perm, self.seed = n_perm, seed
         self._perms = np.stack([within_perm(self.inv, seed, b) for b in range(n_perm)]) if n_perm else None
+        self._qa: dict = {}
+
+    def with_residual(self, r):
+        """The same test (groups, nuisance, permutations, term bases) on other residuals ``r``
+        measured where this test's were."""
+        other = copy.copy(self)
+        other.r = self._centre(np.where(self.ok, np.asarray(r, float), 0.0)[..., None])[..., 0]
+        return other
 
     def _centre(self, a):
         """``a`` (quantities x rows x k), zero where not measured, minus its (group, quantity) means
@@ -109,17 +119,21 @@ class WithinTest:
         return np.where(tot - null > 0, (full - null) / np.maximum(tot - null, 1e-300), 0.0)
 
     def statistics(self, terms: dict) -> dict:
-        """{name: (T observed, null T per permutation)} for ``terms`` {name: directions Z}."""
+        """{name: (T observed, null T per permutation)} for ``terms`` {name: directions Z} (a
+        name's basis is computed once per test: the same name must mean the same directions)."""
         out = {}
         nq, n = self.r.shape
         per = max(1, BLOCK // max(1, nq * n))
         for name, Z in terms.items():
-            qz = self._basis(Z)
-            # the term's own part, orthogonal to the nuisance
-            qa = qz - self.qn @ (self.qn.T @ qz)
-            if qa.size:
-                u, s, _ = np.linalg.svd(qa, full_matrices=False)
-                qa = u[:, s > 1e-6]
+            qa = self._qa.get(name)
+            if qa is None:
+                qz = self._basis(Z)
+                # the term's own part, orthogonal to the nuisance
+                qa = qz - self.qn @ (self.qn.T @ qz)
+                if qa.size:
+                    u, s, _ = np.linalg.svd(qa, full_matrices=False)
+                    qa = u[:, s > 1e-6]
+                self._qa[name] = qa
             obs = float(self._t(self.r.reshape(-1, 1), qa)[0]) if qa.size else 0.0
             null = np.zeros(self.n_perm)
             if qa.size:
