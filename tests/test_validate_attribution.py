@@ -15,15 +15,16 @@ from ngnrmm_map.validate import extension_specs, validate_frame
 from ngnrmm_map.validate.attribution import paired_max_p, paired_p, soil_ids
 
 from conftest import REPO
-from synth_measurements import CLASSES, NO_MECHANISM, conditions, hidden_truth, judge, make_class
+from synth_measurements import CLASSES, NO_MECHANISM, conditions, hidden_truth, judge, make_class, steps_of
 
 DB = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
 SEEDS = (0, 1, 2)
 #: classes that must come out right at every seed (controls, outside the catalogue, calibration,
 #: a calibration plus a mechanism, a moisture effect without density, a proxy that is the noisy one)
 MUST_BE_RIGHT = (*NO_MECHANISM, "bias_plus_passes", "moisture_no_density", "proxy_truth_passes")
-#: classes where an honest answer (ambiguous, unexplained) is acceptable, a wrong one never
-HONEST_OK = ("proxy_truth_slip",)
+#: classes where an honest answer (ambiguous, unexplained) is acceptable, a wrong one never (the
+#: small effects of 2 noise sd: docs/validation-method.md gives their hit rates)
+HONEST_OK = ("proxy_truth_slip", "small_passes", "small_wet", "slip_sweeps", "one_soil")
 
 
 def _run(name, seed):
@@ -135,3 +136,16 @@ def test_soil_ids_need_enough_rows_per_soil():
     assert soil_ids(df.iloc[:30]) is None          # too few rows per soil: global calibration
     ex = conditions(160, 0, density=False)
     assert len(set(soil_ids(ex))) == 3             # explicit parameter sets are soils too
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_two_effects_are_both_named_across_steps(seed):
+    """Pass number and slope both matter (independent covariates, each 2 noise sd at its extreme):
+    not 'ambiguous', but one mechanism per step of --steps 2, both named."""
+    from ngnrmm_map.validate import validate_steps
+
+    rs, _ = validate_steps(make_class("two_effects", seed, DB), steps_of("two_effects"), db=DB, n_perm=99, n_boot=0,
+                           seed=seed)
+    steps = [r["finding"] for r in rs]
+    assert judge("two_effects", steps[0], steps) == "right", steps
+    assert {s["covariate"] for s in steps} == {"pass_number", "slope_pct"}

@@ -339,6 +339,7 @@ class Fitter:
         load for drawbar pull), taken at the calibrated predictions rather than the baseline's, so
         that the residuals are homoscedastic where the calibrated model is right, whatever the
         baseline's misfit; each quantity is then scaled to unit RMS."""
+        assert fit.basis is not None and fit.gamma_k is not None and fit.gamma_s is not None
         x = self.cov[fit.term.flex_covariate][rows] if fit.term.flex_covariate else np.zeros(int(rows.sum()))
         soil = self.soil[rows] if self.soil is not None and fit.basis.soils else None
         B = fit.basis.matrix(soil, x)
@@ -362,6 +363,7 @@ class Fitter:
     def mechanism_directions(self, term: Term, rows, state):
         """Response of the normalised predictions to each parameter of ``term``'s mechanism, at its
         initial values, on the calibrated state (quantities x rows x parameters)."""
+        assert term.mech is not None
         names, bounds, init = term.form()
         base = [{"name": term.mech.name, "parameters": dict(zip(names, map(float, init)))}]
         p0 = self._stacked(self.predict(rows, base, state["lk"], state["ls"]), rows, state["scale"])

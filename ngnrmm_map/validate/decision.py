@@ -102,6 +102,9 @@ def flexible_directions(fields, x):
     return np.concatenate([fields[..., :1] * h[None], fields[..., 1:] * h[None]], axis=-1)
 
 
+#: smallest chance-corrected within-group gain that counts (a structure explaining less of the
+#: within-group residual variance is not worth naming a cause for, however significant)
+MIN_WITHIN_GAIN = 0.05
 #: |Spearman rho| from which two significant covariates are rival readings of one structure
 RIVAL_RHO = 0.3
 
@@ -115,6 +118,14 @@ def rank_correlation(a, b) -> float:
     if np.std(ra) == 0 or np.std(rb) == 0:
         return 0.0
     return float(abs(np.corrcoef(ra, rb)[0, 1]))
+
+
+def leading(scan):
+    """The scanned covariate with the most evidence: the smallest combined p, then the largest
+    held-out or within-group gain (None for an empty scan)."""
+    if not scan:
+        return None
+    return min(scan, key=lambda c: (c["p_value"], -max(c["heldout_gain"], c.get("within_gain") or -1.0)))
 
 
 def _route_note(f) -> str:
@@ -178,7 +189,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     if inside:
         cal_all = fitter.calibration(all_rows)
         resid, fields, state = fitter.directions(cal_all, all_rows)
-        soils = cal_all.basis.soils
+        soils = cal_all.basis.soils if cal_all.basis is not None else []
         nuisance = fields if not soils else np.concatenate(
             [fields * (fitter.soil == sl).astype(float)[None, :, None] for sl in soils], axis=-1)
         wtest = WithinTest(resid, nuisance, setup.groups, n_perm=n_draw, seed=seed + 4)
@@ -186,12 +197,12 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     tests = 2 if within else 1
     for c, p in zip(names, pvals):
         flex[c]["p_groups"] = float(p)
-        w = within.get(c)
-        flex[c]["p_within"] = w["p_value"] if w else None
-        flex[c]["within_gain"] = w["within_gain"] if w else None
-        flex[c]["p"] = float(min(1.0, tests * min(p, w["p_value"] if w else 1.0)))
+        w: dict = within.get(c) or {}
+        flex[c]["p_within"] = w.get("p_value")
+        flex[c]["within_gain"] = w.get("within_gain")
+        flex[c]["p"] = float(min(1.0, tests * min(p, w.get("p_value", 1.0))))
         by_groups = tests * p < ALPHA and flex[c]["gain"] >= MIN_GAIN
-        by_within = bool(w) and tests * w["p_value"] < ALPHA and w["within_gain"] >= MIN_GAIN
+        by_within = bool(w) and tests * w["p_value"] < ALPHA and w["within_gain"] >= MIN_WITHIN_GAIN
         flex[c]["route"] = "groups" if by_groups else "within" if by_within else None
     result["covariate_scan"] = sorted(({"name": c, "heldout_gain": flex[c]["gain"], "p_value": flex[c]["p"],
                                         "p_groups": flex[c]["p_groups"], "p_within": flex[c]["p_within"],
@@ -231,7 +242,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                 f"{p['shear_multiplier']:.3g} (held-out gain {_pct(cal_gain)} over the baseline, p = {cal_p:.3g}).")
 
     def lead_text():
-        lead = result["covariate_scan"][0] if result["covariate_scan"] else None
+        lead = leading(result["covariate_scan"])
         return (f"The leading covariate is {lead['name']}: held-out gain {_pct(lead['heldout_gain'])}, "
                 f"family-wise p = {lead['p_value']:.2g} ({_evidence(flex[lead['name']])})."
                 if lead else "No covariate could be scanned.")
@@ -264,7 +275,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                    f"adds significant held-out structure beyond it, so no mechanism is named.{misfit_note()}", None,
                    cal_perq, cal_held)
         elif any(v["exceeds"] for v in setup.misfit.values()):
-            lead = result["covariate_scan"][0] if result["covariate_scan"] else None
+            lead = leading(result["covariate_scan"])
             finish("unexplained", lead["name"] if lead else None, [q for q, v in setup.misfit.items() if v["exceeds"]],
                    f"The baseline's residuals exceed the measurement noise ({misfit_text(setup.misfit)}), but "
                    f"no term tested here explains them significantly: neither a global recalibration "
@@ -315,17 +326,19 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     best = family[0] if len(family) == 1 else best
     # within-group evidence of each eligible mechanism on a covariate that varies inside groups
     w_elig = [c for c in eligible if flex.get(c["covariate"], {}).get("route") == "within"] if wtest else []
-    if w_elig:
-        wm = wtest.family({i: fitter.mechanism_directions(c["_term"], all_rows, state) for i, c in enumerate(w_elig)})
-        for i, c in enumerate(w_elig):
-            c["p_within"], c["within_gain"] = wm[i]["p_value"], wm[i]["within_gain"]
+    if w_elig and wtest is not None:
+        keys = [f"mechanism:{c['name']}:{c['covariate']}" for c in w_elig]
+        wm = wtest.family({key: fitter.mechanism_directions(c["_term"], all_rows, state)
+                           for key, c in zip(keys, w_elig)})
+        for key, c in zip(keys, w_elig):
+            c["p_within"], c["within_gain"] = wm[key]["p_value"], wm[key]["within_gain"]
     # a mechanism is judged by the test that established its covariate (gatekeeping: the scan has
     # already held the family-wise error); by the sign-flip test where both did
     w_ids = {id(c) for c in w_elig}
     for c in candidates:
         fx = flex.get(c["covariate"], {})
         if id(c) in w_ids and fx.get("route") == "within":
-            c["route"] = "within" if (c["within_gain"] >= MIN_GAIN and c["p_within"] < ALPHA
+            c["route"] = "within" if (c["within_gain"] >= MIN_WITHIN_GAIN and c["p_within"] < ALPHA
                                       and c["within_gain"] >= MECHANISM_SHARE * fx["within_gain"]) else None
         else:
             c["route"] = "groups" if (c["heldout_gain"] >= MIN_GAIN and c["p_value"] < ALPHA

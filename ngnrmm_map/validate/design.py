@@ -60,10 +60,11 @@ def design_target(result: dict):
     if f["cause"] == "unexplained" and f.get("covariate"):
         return "sweep", [f["covariate"]]
     if f["cause"] in ("none", "calibration", "unexplained"):
-        lead = [c for c in result.get("covariate_scan", [])
-                if c["heldout_gain"] > 0 or (c.get("within_gain") or 0) > 0]
-        if lead:
-            best = max(lead, key=lambda c: max(c["heldout_gain"], c.get("within_gain") or 0.0))
+        from .decision import leading
+
+        best = leading([c for c in result.get("covariate_scan", [])
+                        if c["heldout_gain"] > 0 or (c.get("within_gain") or 0) > 0])
+        if best:
             return "sweep", [best["name"]]
     return None
 

@@ -41,6 +41,8 @@ import numpy as np
 MIN_WITHIN_SHARE = 0.05
 #: rows x permutations held at once in the batched projections
 BLOCK = 2_000_000
+#: rows x permutations up to which the permutation indices are kept between terms
+CACHE_CELLS = 20_000_000
 
 
 def within_share(x, groups) -> float:
@@ -79,8 +81,17 @@ class WithinTest:
         self.r = self._centre(np.where(self.ok, r, 0.0)[..., None])[..., 0]
         self.qn = self._basis(nuisance)
         self.n_perm, self.seed = n_perm, seed
-        self._perms = np.stack([within_perm(self.inv, seed, b) for b in range(n_perm)]) if n_perm else None
+        # the permutations are keyed, so a large table recomputes them per block instead of holding
+        # rows x permutations indices
+        self._perms = None
+        if len(self.inv) * n_perm <= CACHE_CELLS:
+            self._perms = self._perm_block(0, n_perm)
         self._qa: dict = {}
+
+    def _perm_block(self, b0, b1):
+        if self._perms is not None:
+            return self._perms[b0:b1]
+        return np.stack([within_perm(self.inv, self.seed, b) for b in range(b0, b1)])
 
     def with_residual(self, r):
         """The same test (groups, nuisance, permutations, term bases) on other residuals ``r``
@@ -138,7 +149,7 @@ class WithinTest:
             null = np.zeros(self.n_perm)
             if qa.size:
                 for b0 in range(0, self.n_perm, per):
-                    pb = self._perms[b0:b0 + per]
+                    pb = self._perm_block(b0, min(self.n_perm, b0 + per))
                     R = np.concatenate([self.r[q][pb].T for q in range(nq)], axis=0)
                     null[b0:b0 + len(pb)] = self._t(R, qa)
             out[name] = (obs, null)
