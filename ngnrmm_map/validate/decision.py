@@ -120,12 +120,31 @@ def rank_correlation(a, b) -> float:
     return float(abs(np.corrcoef(ra, rb)[0, 1]))
 
 
+def holm_two(pg: dict, pw: dict):
+    """Holm-adjusted p-values of two families of tests (each already family-wise within itself):
+    the family with the smaller least p is tested at ALPHA / 2 (its p doubled), and the other at
+    ALPHA once the first has rejected (its p, but never below the first's adjusted least p)
+    (Holm 1979, Scand. J. Stat. 6: 65-70). Without a second family the first stands as it is."""
+    if not pw:
+        return dict(pg), {}
+    if not pg:
+        return {}, dict(pw)
+    first, second = (pg, pw) if min(pg.values()) <= min(pw.values()) else (pw, pg)
+    m1 = min(1.0, 2 * min(first.values()))
+    a1 = {c: min(1.0, 2 * p) for c, p in first.items()}
+    a2 = {c: min(1.0, max(m1, p)) for c, p in second.items()}
+    return (a1, a2) if first is pg else (a2, a1)
+
+
 def leading(scan):
-    """The scanned covariate with the most evidence: the smallest combined p, then the largest
-    held-out or within-group gain (None for an empty scan)."""
+    """The scanned covariate with the most evidence: among those with a held-out or within-group
+    gain of at least MIN_GAIN, the smallest combined p (then the largest gain); without any, the
+    largest gain (None for an empty scan)."""
     if not scan:
         return None
-    return min(scan, key=lambda c: (c["p_value"], -max(c["heldout_gain"], c.get("within_gain") or -1.0)))
+    gain = {c["name"]: max(c["heldout_gain"], c.get("within_gain") or -1.0) for c in scan}
+    real = [c for c in scan if gain[c["name"]] >= MIN_GAIN] or [max(scan, key=lambda c: gain[c["name"]])]
+    return min(real, key=lambda c: (c["p_value"], -gain[c["name"]]))
 
 
 def _route_note(f) -> str:
@@ -182,8 +201,8 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     pvals = paired_max_p(np.stack([cal_sse - flex[c]["sse"] for c in names], axis=1), n_draw, seed + 1) \
         if names else []
     # within-group evidence for the covariates that vary inside the groups (module ``within``);
-    # with both families tested, each is held at ALPHA / 2 (Bonferroni), so the family-wise
-    # error of the scan stays ALPHA
+    # with both families tested, Holm's step-down over the two (``holm_two``) keeps the
+    # family-wise error of the scan at ALPHA
     within, wtest = {}, None
     inside = [c for c in names if setup.groups is not None and within_share(scan_cov[c], setup.groups) >= MIN_WITHIN_SHARE]
     if inside:
@@ -194,21 +213,22 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
             [fields * (fitter.soil == sl).astype(float)[None, :, None] for sl in soils], axis=-1)
         wtest = WithinTest(resid, nuisance, setup.groups, n_perm=n_draw, seed=seed + 4)
         within = wtest.family({c: flexible_directions(fields, scan_cov[c]) for c in inside})
-    tests = 2 if within else 1
+    adj_g, adj_w = holm_two({c: float(p) for c, p in zip(names, pvals)},
+                            {c: w["p_value"] for c, w in within.items()})
     for c, p in zip(names, pvals):
         flex[c]["p_groups"] = float(p)
         w: dict = within.get(c) or {}
         flex[c]["p_within"] = w.get("p_value")
         flex[c]["within_gain"] = w.get("within_gain")
-        flex[c]["p"] = float(min(1.0, tests * min(p, w.get("p_value", 1.0))))
-        by_groups = tests * p < ALPHA and flex[c]["gain"] >= MIN_GAIN
-        by_within = bool(w) and tests * w["p_value"] < ALPHA and w["within_gain"] >= MIN_WITHIN_GAIN
+        flex[c]["p"] = float(min(adj_g[c], adj_w.get(c, 1.0)))
+        by_groups = adj_g[c] < ALPHA and flex[c]["gain"] >= MIN_GAIN
+        by_within = bool(w) and adj_w[c] < ALPHA and w["within_gain"] >= MIN_WITHIN_GAIN
         flex[c]["route"] = "groups" if by_groups else "within" if by_within else None
     result["covariate_scan"] = sorted(({"name": c, "heldout_gain": flex[c]["gain"], "p_value": flex[c]["p"],
                                         "p_groups": flex[c]["p_groups"], "p_within": flex[c]["p_within"],
                                         "within_gain": flex[c]["within_gain"]}
                                        for c in names), key=lambda d: -d["heldout_gain"])
-    result["scan_tests"] = ("group sign-flip and within-group permutation, each at ALPHA/2 (Bonferroni)"
+    result["scan_tests"] = ("group sign-flip and within-group permutation, Holm over the two families"
                             if within else "group sign-flip")
     sig = [d["name"] for d in result["covariate_scan"] if flex[d["name"]]["route"]]
 

@@ -13,9 +13,7 @@ model:
   extensions:
   - name: slip_sinkage
     parameters:
-      n1_drive: 0.5487798702566189
-      n1_brake: 0.9973929288269333
-  - name: bulldozing
-    parameters:
-      a: 1.4302296594142707
+      n1_drive: 0.54878
+      n1_brake: 0.997393
   pass_number: 1
+  track_model: uniform_pressure

@@ -13,10 +13,11 @@ model:
   extensions:
   - name: calibration
     parameters:
-      k_multiplier: 0.37885377463135333
-      shear_multiplier: 1.854881425040988
+      k_multiplier: 0.378854
+      shear_multiplier: 1.85488
   - name: slip_sinkage
     parameters:
-      n1_drive: 0.23417983183867783
-      n1_brake: 0.7048255518563314
+      n1_drive: 0.23418
+      n1_brake: 0.704826
   pass_number: 1
+  track_model: uniform_pressure
