@@ -20,7 +20,7 @@ significant, the data are too few or too confounded to decide. The design:
   load for drawbar pull), inflated by sqrt(n / (n - parameters)): whatever H1 leaves
   unexplained counts as noise, so the power is not overstated.
 * **Test.** The within-group score test of the target's flexible term (``within``) on each
-  simulated table, at ALPHA / 2, the level validate applies when both of its tests run.
+  simulated table, at ALPHA / 2, the least level Holm's step-down gives it in validate.
 * **Size.** Repeats 1, 2, 3, ... until the power under H1 reaches ``TARGET_POWER`` with a
   false-positive rate under H0 at most ``MAX_FPR`` (``N_SIM`` tables each); ``--rows N`` fixes the
   size instead. The search stops at the time budget (``budget_s``: 5x the validate run).

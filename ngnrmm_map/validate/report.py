@@ -69,7 +69,7 @@ def write_report(folder: Path, result: dict, plot: dict, title: str = ""):
                   "piecewise linear in the covariate), held-out gain over the calibrated model, family-wise p of a "
                   "paired sign-flip test over groups and, for a covariate that varies within groups, of the "
                   f"within-group permutation test ({result.get('scan_tests', 'group sign-flip')}); p is the "
-                  "combined, Bonferroni-adjusted value:", "",
+                  "combined value, adjusted over the two tests (Holm):", "",
                   "| covariate | held-out gain | p (groups) | within-group gain | p (within) | p |",
                   "| --- | --- | --- | --- | --- | --- |"]
         for c in result["covariate_scan"]:

@@ -15,5 +15,8 @@ model:
     parameters:
       n1_drive: 0.54878
       n1_brake: 0.997393
+  - name: bulldozing
+    parameters:
+      a: 1.43023
   pass_number: 1
   track_model: uniform_pressure
