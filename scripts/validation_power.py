@@ -49,8 +49,8 @@ def one(args):
 
 
 def table(rows):
-    lines = ["| groups | rows per group | effect (noise sd at the sweep's end) | sign-flip over groups | "
-             "within-group | either (validate's scan) |", "| --- | --- | --- | --- | --- | --- |"]
+    lines = ["| groups | rows per group | effect (noise sd at the sweep's end) | sign-flip over groups, p < 0.025 | "
+             "within-group, p < 0.025 | validate's scan (Holm) |", "| --- | --- | --- | --- | --- | --- |"]
     for g, r, e in GRID:
         mine = [x for x in rows if (x["groups"], x["rows_per_group"], x["effect_sd"]) == (g, r, e)]
         if not mine:

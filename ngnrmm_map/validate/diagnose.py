@@ -72,14 +72,16 @@ class CovariateScorer:
             knots = _knots((xt - m) / s)
             Xtr = hinge_design(xt, m, s, knots)
             Xte = hinge_design(x[te], m, s, knots)
-            H = Xte @ np.linalg.solve(Xtr.T @ Xtr + RIDGE * np.eye(Xtr.shape[1]), Xtr.T)
-            self.parts.append((np.flatnonzero(tr), np.flatnonzero(te), H))
+            # the fold's ridge solve, kept as the design and the inverse normal matrix (rows x
+            # basis): a rows x rows hat matrix would grow with the square of the table
+            A_inv = np.linalg.inv(Xtr.T @ Xtr + RIDGE * np.eye(Xtr.shape[1]))
+            self.parts.append((np.flatnonzero(tr), np.flatnonzero(te), Xtr, Xte, A_inv))
 
     def explained(self, r):
         sse = sse0 = 0.0
-        for tr, te, H in self.parts:
+        for tr, te, Xtr, Xte, A_inv in self.parts:
             rt = r[tr]
-            pred = H @ rt
+            pred = Xte @ (A_inv @ (Xtr.T @ rt))
             sse += float(np.sum((r[te] - pred) ** 2))
             sse0 += float(np.sum((r[te] - rt.mean()) ** 2))
         return 1.0 - sse / sse0 if sse0 > 0 else 0.0
