@@ -206,3 +206,28 @@ def test_design_cli_errors(tmp_path):
     assert r.exit_code == 2 and "does not measure" in r.output
     r = CliRunner().invoke(cli, base + ["--design", str(csv)])
     assert r.exit_code == 2 and "replace the measurements" in r.output
+
+
+def test_design_for_two_rivals_varies_each_at_a_fixed_other():
+    """An ambiguous finding between slip and pass number (a proxy of it, r about 0.97): the design
+    sweeps each at a fixed value of the other, in groups of their own; a table simulated under the
+    rival does not make the covariate significant (false positives <= 5 %)."""
+    from conftest import REPO
+    from ngnrmm_map.soil.database import SoilDatabase
+    from ngnrmm_map.validate.attribution import Fitter
+    from ngnrmm_map.validate.design import propose
+
+    db = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
+    c = sm.conditions(160, 0, proxy="passes_follow_slip", proxy_noise=0.1)
+    assert np.corrcoef(c["slip"], c["pass_number"])[0, 1] > 0.95
+    df = sm.hidden_truth(c, db, "slip_stiffness", noise=0.75, seed=7)
+    r, pl = validate_frame(df, db=db, n_perm=99, n_boot=0, seed=0)
+    r["finding"] = {"cause": "ambiguous", "covariate": None, "covariates": ["slip", "pass_number"]}
+    table, rep = propose(pl["setup"].df, pl["setup"], Fitter(pl["setup"], pl["covariates"]), pl["covariates"], r,
+                         budget_s=60)
+    assert rep["proposed"] and rep["kind"] == "rivals" and rep["met"], rep
+    varied = table.groupby("test_id")[["slip", "pass_number"]].nunique()
+    sweeps_slip = varied.index.str.endswith(":slip")
+    assert (varied.loc[sweeps_slip, "pass_number"] == 1).all() and (varied.loc[sweeps_slip, "slip"] == 5).all()
+    assert (varied.loc[~sweeps_slip, "slip"] == 1).all() and (varied.loc[~sweeps_slip, "pass_number"] == 5).all()
+    assert rep["false_positive_rate"] <= 0.05 and rep["power"] >= 0.8

@@ -230,7 +230,11 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                                        for c in names), key=lambda d: -d["heldout_gain"])
     result["scan_tests"] = ("group sign-flip and within-group permutation, Holm over the two families"
                             if within else "group sign-flip")
-    sig = [d["name"] for d in result["covariate_scan"] if flex[d["name"]]["route"]]
+    # the significant covariates, largest gain first: the held-out gain, or for one established
+    # within groups its within-group gain where that is larger (a sweep inside groups of unlike
+    # soils can explain more within them than it transfers to a held-out group)
+    sig = sorted((d["name"] for d in result["covariate_scan"] if flex[d["name"]]["route"]),
+                 key=lambda c: -max(flex[c]["gain"], flex[c]["within_gain"] or -1.0))
 
     # every applicable mechanism form, scored the same way (the decision looks only at the winner's)
     candidates = []

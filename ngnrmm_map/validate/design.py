@@ -14,7 +14,9 @@ significant, the data are too few or too confounded to decide. The design:
   their own, so that each covariate varies where the other is fixed.
 * **Hypotheses.** H1: the leading fitted alternative, the calibration plus the flexible term on
   the target covariate fitted on all measured rows. H0: the calibrated model (for rivals, each is
-  the other's null). Both are evaluated on the design through the model.
+  the other's null: a table simulated under the rival must not make the covariate significant).
+  Both are evaluated on the design through the model; the residuals are taken against the
+  calibrated model, as validate's own test takes them.
 * **Noise.** Per quantity, the alternative's in-sample residual scatter on the measured rows,
   on the scale the diagnosis uses (relative for sinkage, resistance, torque and speed, per unit
   load for drawbar pull), inflated by sqrt(n / (n - parameters)): whatever H1 leaves
@@ -155,9 +157,12 @@ class Hypothesis:
                               B @ self.fit.gamma_k + log_shift[0], B @ self.fit.gamma_s + log_shift[1])
 
 
-def evaluate_design(design, setup0, quantities, h1: Hypothesis, h0: Hypothesis, target, alpha, seed=0):
+def evaluate_design(design, setup0, quantities, h1: Hypothesis, h0: Hypothesis, target, alpha, seed=0,
+                    reference: Hypothesis | None = None):
     """Power under ``h1`` and false-positive rate under ``h0`` of the within-group test of
-    ``target``'s flexible term on ``design`` (``N_SIM`` simulated tables each)."""
+    ``target``'s flexible term on ``design`` (``N_SIM`` simulated tables each), the residuals
+    taken against ``reference`` (the calibrated model validate's test uses; default ``h0``)."""
+    reference = reference or h0
     from .decision import flexible_directions
 
     gname = design.columns[0]
@@ -168,11 +173,11 @@ def evaluate_design(design, setup0, quantities, h1: Hypothesis, h0: Hypothesis, 
     cov = derived_covariates(design, base, prep)
     if target not in cov:
         return None
-    p0 = h0.predict(setup, cov)
+    p0 = reference.predict(setup, cov)
     sd = {q: max(h1.sd[q], h0.sd[q]) for q in quantities}
     scale = {q: diagnostic_scale(q, p0) * sd[q] for q in quantities}
-    pk = h0.predict(setup, cov, (FD_STEP, 0.0))
-    ps = h0.predict(setup, cov, (0.0, FD_STEP))
+    pk = reference.predict(setup, cov, (FD_STEP, 0.0))
+    ps = reference.predict(setup, cov, (0.0, FD_STEP))
     fields = np.stack([np.stack([(pk[q] - p0[q]) / FD_STEP / scale[q] for q in quantities]),
                        np.stack([(ps[q] - p0[q]) / FD_STEP / scale[q] for q in quantities])], axis=-1)
     groups = setup.groups
@@ -180,7 +185,7 @@ def evaluate_design(design, setup0, quantities, h1: Hypothesis, h0: Hypothesis, 
              if within_share(x, groups) >= MIN_WITHIN_SHARE}
     if target not in terms:
         return None
-    truth = {"h1": h1.predict(setup, cov), "h0": p0}
+    truth = {"h1": h1.predict(setup, cov), "h0": h0.predict(setup, cov) if h0 is not reference else p0}
     rng = np.random.default_rng(seed)
     where = np.stack([np.where(np.isfinite(p0[q]) & np.isfinite(scale[q]), 0.0, np.nan) for q in quantities])
     test = WithinTest(where, fields, groups, n_perm=N_PERM_SIM, seed=seed)
@@ -234,7 +239,7 @@ def propose(df, setup, fitter, cov, result, rows=None, ranges=None, seed=0, budg
                 int(np.ceil(rows / design[design.columns[0]].nunique()))).head(rows).reset_index(drop=True)
         evals = {}
         for c, h1, h0 in pairs:
-            e = evaluate_design(design, setup, quantities, h1, h0, c, alpha, seed=seed + len(ladder))
+            e = evaluate_design(design, setup, quantities, h1, h0, c, alpha, seed=seed + len(ladder), reference=cal)
             if e is None:
                 return None, {"proposed": False, "reason": f"{c} does not vary within the design's groups"}
             evals[c] = e
