@@ -231,3 +231,14 @@ def test_design_for_two_rivals_varies_each_at_a_fixed_other():
     assert (varied.loc[sweeps_slip, "pass_number"] == 1).all() and (varied.loc[sweeps_slip, "slip"] == 5).all()
     assert (varied.loc[~sweeps_slip, "slip"] == 1).all() and (varied.loc[~sweeps_slip, "pass_number"] == 5).all()
     assert rep["false_positive_rate"] <= 0.05 and rep["power"] >= 0.8
+
+
+def test_design_rows_keep_every_sweep_whole(tmp_path):
+    """--rows 50 on 5 groups x 5 slip levels: 2 repeats of every level (50 rows), the top level kept."""
+    df, _ = _with_hidden(0, points=(3, 3), spread=1.0, sinkage_sd_m=0.02)
+    r, pl = validate_frame(df, n_perm=99, n_boot=0, seed=0, design={"rows": 50})
+    d = pl["design_table"]
+    assert r["design"]["rows"] == len(d) == 50
+    assert (d.groupby(["test_id", "slip"]).size() == 2).all()
+    assert d["slip"].max() == pytest.approx(df["slip"].max())
+    assert len(r["design"]["ladder"]) == 1

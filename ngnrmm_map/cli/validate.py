@@ -32,7 +32,8 @@ from .common import fail
               help="write the next experiment's conditions table here (readable by predict), for an "
                    "unexplained, ambiguous or not yet significant finding")
 @click.option("--rows", "design_rows", type=click.IntRange(4, 100000),
-              help="rows of the --design table (default: the fewest that reach power 0.8)")
+              help="about this many rows in the --design table, as whole repeats of every sweep (default: the "
+                   "fewest that reach power 0.8)")
 @click.option("--design-ranges", help="widen the --design sweep: 'COLUMN=LO:HI,...' (default: the measured range)")
 @click.option("--overwrite", is_flag=True, help="replace an existing result JSON, report folder and design table")
 def validate(measured, json_out, report_dir, folds, seed, permutations, bootstrap, database, vehicles_dir,

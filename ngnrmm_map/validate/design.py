@@ -25,7 +25,7 @@ significant, the data are too few or too confounded to decide. The design:
   simulated table, at ALPHA / 2, the least level Holm's step-down gives it in validate.
 * **Size.** Repeats 1, 2, 3, ... until the power under H1 reaches ``TARGET_POWER`` with a
   false-positive rate under H0 at most ``MAX_FPR`` (``N_SIM`` tables each); ``--rows N`` fixes the
-  size instead. The search stops at the time budget (``budget_s``: 5x the validate run).
+  size instead, to the whole number of repeats nearest N (every group keeps its full sweep). The search stops at the time budget (``budget_s``: 5x the validate run).
 """
 
 from __future__ import annotations
@@ -230,13 +230,11 @@ def propose(df, setup, fitter, cov, result, rows=None, ranges=None, seed=0, budg
     pairs = [(c, hyps[c], hyps[covs[1 - i]] if kind == "rivals" else cal) for i, c in enumerate(covs)]
     ladder = []
     choice = None
-    sizes = [max(1, int(np.ceil(rows / max(1, len(build_design(df, gcol, raws, 1, ranges, MEASURED))))))] \
+    # --rows: the whole number of repeats nearest to it (every group keeps its full sweep)
+    sizes = [max(1, int(round(rows / max(1, len(build_design(df, gcol, raws, 1, ranges, MEASURED))))))] \
         if rows else REPEATS
     for reps in sizes:
         design = build_design(df, gcol, raws, reps, ranges, MEASURED)
-        if rows:
-            design = design.groupby(design.columns[0], sort=False, group_keys=False).head(
-                int(np.ceil(rows / design[design.columns[0]].nunique()))).head(rows).reset_index(drop=True)
         evals = {}
         for c, h1, h0 in pairs:
             e = evaluate_design(design, setup, quantities, h1, h0, c, alpha, seed=seed + len(ladder), reference=cal)
