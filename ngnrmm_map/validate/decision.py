@@ -224,6 +224,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
         by_groups = adj_g[c] < ALPHA and flex[c]["gain"] >= MIN_GAIN
         by_within = bool(w) and adj_w[c] < ALPHA and w["within_gain"] >= MIN_WITHIN_GAIN
         flex[c]["route"] = "groups" if by_groups else "within" if by_within else None
+        flex[c]["by"] = [t for t, ok in (("groups", by_groups), ("within", by_within)) if ok]
     result["covariate_scan"] = sorted(({"name": c, "heldout_gain": flex[c]["gain"], "p_value": flex[c]["p"],
                                         "p_groups": flex[c]["p_groups"], "p_within": flex[c]["p_within"],
                                         "within_gain": flex[c]["within_gain"]}
@@ -349,24 +350,27 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     gain_flex = max(flex[f]["gain"] for f in family)
     best = family[0] if len(family) == 1 else best
     # within-group evidence of each eligible mechanism on a covariate that varies inside groups
-    w_elig = [c for c in eligible if flex.get(c["covariate"], {}).get("route") == "within"] if wtest else []
+    w_elig = [c for c in eligible if "within" in flex.get(c["covariate"], {}).get("by", [])] if wtest else []
     if w_elig and wtest is not None:
         keys = [f"mechanism:{c['name']}:{c['covariate']}" for c in w_elig]
         wm = wtest.family({key: fitter.mechanism_directions(c["_term"], all_rows, state)
                            for key, c in zip(keys, w_elig)})
         for key, c in zip(keys, w_elig):
             c["p_within"], c["within_gain"] = wm[key]["p_value"], wm[key]["within_gain"]
-    # a mechanism is judged by the test that established its covariate (gatekeeping: the scan has
-    # already held the family-wise error); by the sign-flip test where both did
+    # a mechanism is judged by the tests that established its covariate (gatekeeping: the scan has
+    # already held the family-wise error), each at ALPHA / (their number)
     w_ids = {id(c) for c in w_elig}
     for c in candidates:
-        fx = flex.get(c["covariate"], {})
-        if id(c) in w_ids and fx.get("route") == "within":
-            c["route"] = "within" if (c["within_gain"] >= MIN_WITHIN_GAIN and c["p_within"] < ALPHA
-                                      and c["within_gain"] >= MECHANISM_SHARE * fx["within_gain"]) else None
-        else:
-            c["route"] = "groups" if (c["heldout_gain"] >= MIN_GAIN and c["p_value"] < ALPHA
-                                      and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex) else None
+        by = flex.get(c["covariate"], {}).get("by") or ["groups"]
+        level = ALPHA / len(by)
+        c["route"] = None
+        if "groups" in by and (c["heldout_gain"] >= MIN_GAIN and c["p_value"] < level
+                               and c["heldout_gain"] >= MECHANISM_SHARE * gain_flex):
+            c["route"] = "groups"
+        elif "within" in by and id(c) in w_ids and (
+                c["within_gain"] >= MIN_WITHIN_GAIN and c["p_within"] < level
+                and c["within_gain"] >= MECHANISM_SHARE * flex[c["covariate"]]["within_gain"]):
+            c["route"] = "within"
     result["candidates"] = [{k2: v for k2, v in c.items() if not k2.startswith("_")} for c in candidates]
     ok = [c for c in eligible if c["route"]]
     if ok:
