@@ -91,6 +91,15 @@ def _pct(v):
 WITHIN_KNOTS = 1
 
 
+def split_by_soil(Z, soil):
+    """Directions ``Z`` (quantities x rows x k) split by soil (one copy per soil, zero on the
+    others' rows), so that a term may act with a strength of its own in each soil; unchanged
+    when the calibration is global (``soil`` None)."""
+    if soil is None:
+        return Z
+    return np.concatenate([Z * (soil == s).astype(float)[None, :, None] for s in sorted(set(soil))], axis=-1)
+
+
 def flexible_directions(fields, x):
     """Directions of a covariate's flexible term: the stiffness and strength responses
     (quantities x rows x 2) times a piecewise-linear basis of x without its constant (the
@@ -353,7 +362,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     w_elig = [c for c in eligible if "within" in flex.get(c["covariate"], {}).get("by", [])] if wtest else []
     if w_elig and wtest is not None:
         keys = [f"mechanism:{c['name']}:{c['covariate']}" for c in w_elig]
-        wm = wtest.family({key: fitter.mechanism_directions(c["_term"], all_rows, state)
+        wm = wtest.family({key: split_by_soil(fitter.mechanism_directions(c["_term"], all_rows, state), fitter.soil)
                            for key, c in zip(keys, w_elig)})
         for key, c in zip(keys, w_elig):
             c["p_within"], c["within_gain"] = wm[key]["p_value"], wm[key]["within_gain"]
