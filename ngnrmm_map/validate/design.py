@@ -37,6 +37,7 @@ import pandas as pd
 
 from ..errors import InputError
 from .attribution import Term, predict_fields
+from .decision import flexible_directions, leading
 from .noise import condition_columns
 from .scoring import ALPHA, ID_COLUMNS, MEASURED, Setup, derived_covariates, diagnostic_residual, diagnostic_scale
 from .within import MIN_WITHIN_SHARE, WithinTest, within_share
@@ -62,8 +63,6 @@ def design_target(result: dict):
     if f["cause"] == "unexplained" and f.get("covariate"):
         return "sweep", [f["covariate"]]
     if f["cause"] in ("none", "calibration", "unexplained"):
-        from .decision import leading
-
         best = leading([c for c in result.get("covariate_scan", [])
                         if c["heldout_gain"] > 0 or (c.get("within_gain") or 0) > 0])
         if best:
@@ -163,8 +162,6 @@ def evaluate_design(design, setup0, quantities, h1: Hypothesis, h0: Hypothesis, 
     ``target``'s flexible term on ``design`` (``N_SIM`` simulated tables each), the residuals
     taken against ``reference`` (the calibrated model validate's test uses; default ``h0``)."""
     reference = reference or h0
-    from .decision import flexible_directions
-
     gname = design.columns[0]
     measured = {q: np.zeros(len(design)) for q in quantities}
     setup = Setup(design, setup0.db, setup0.vehicles_dir, setup0.options, quantities, measured,
