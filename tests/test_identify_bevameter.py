@@ -295,3 +295,22 @@ def test_cli_errors_exit_2(tmp_path):
     r = _run("fit-bevameter", plates, "--json", tmp_path / "o.json", "--db-rows", tmp_path / "r.csv")
     assert r.exit_code == 2 and "--uscs" in r.output
     assert not (tmp_path / "o.json").exists()
+
+
+def test_negative_or_constant_sinkage_is_named(tmp_path):
+    """A negative sinkage is an error naming the column and rows (it was dropped without a word);
+    a run whose plate never sinks is not fitted, with the reason (it gave n = -1 +- 4e5)."""
+    f = tmp_path / "plates.csv"
+    neg = _plate_frame((0.1, 0.2), lambda d: 1000.0, 1.0)
+    neg.loc[3, "sinkage_m"] = -0.002
+    neg.to_csv(f, index=False)
+    with pytest.raises(FitError, match=r"negative sinkage.*row 4.*-0.002") as e:
+        fit_bevameter_files(f)
+    assert "sinkage_m" in str(e.value)
+    flat = _plate_frame((0.1, 0.2), lambda d: 1000.0, 1.0, runs_per=2)
+    first = flat["run"] == flat["run"].iloc[0]
+    flat.loc[first, "sinkage_m"] = 0.01
+    flat.to_csv(f, index=False)
+    res, _, _ = fit_bevameter_files(f, n_boot=0)
+    bad = [r for r in res["runs"] if not r["fitted"]]
+    assert len(bad) == 1 and "distinct sinkage" in bad[0]["reason"] and bad[0]["bernstein_n"] is None

@@ -11,7 +11,7 @@ from typing import Optional
 
 import numpy as np
 
-from .core import MIN_POINTS, FitError, _fit_at_offset, _pct, _t95
+from .core import MIN_DISTINCT_SINKAGES, MIN_POINTS, FitError, _fit_at_offset, _pct, _t95
 from .regimes import FLUFF_MIN_GAIN, detect_failure, detect_inflection, find_fluff_offset, fluff_offset_objection
 
 
@@ -169,6 +169,11 @@ def fit_bernstein(z_m, p_kPa, *, fluff: str = "auto", pmax_kPa: Optional[float] 
                        + (f" below pmax {pmax_kPa} kPa" if pmax_kPa is not None else "")
                        + (f" up to the failure point ({fail['kind']} at {1e3 * fail['z_m']:.3g} mm)"
                           if fail.get("cut") else ""))
+    distinct = np.unique(z[p > 0])
+    if len(distinct) < MIN_DISTINCT_SINKAGES:
+        raise FitError(f"{len(distinct)} distinct sinkage(s) among the loaded points "
+                       f"({', '.join(f'{v:g}' for v in distinct[:3])} m): a pressure-sinkage law needs the plate "
+                       f"to sink, at least {MIN_DISTINCT_SINKAGES} distinct sinkages", column="sinkage_m")
     z0, info = _fluff_decision(z, p, fluff)
     k, n, cov, dof, rmse, m, pred = _fit_at_offset(z, p, z0)
     ss_tot = float(((p - p.mean()) ** 2).sum())

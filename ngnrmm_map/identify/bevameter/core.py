@@ -15,6 +15,8 @@ from ...errors import InputError
 Z_REF_M = 0.05
 #: Fewest points a run must have (with p > 0) for a fit.
 MIN_POINTS = 5
+#: distinct sinkages a loading curve needs for k, n and the offset z0 to be determined
+MIN_DISTINCT_SINKAGES = 3
 
 
 class FitError(InputError):

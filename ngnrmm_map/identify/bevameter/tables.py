@@ -73,6 +73,12 @@ def _plate_runs(df, source, size_col):
     bound = _numeric(df, PLATE_BOUND_COLUMN, source, allow_empty=True) if PLATE_BOUND_COLUMN in df.columns else None
     if not (size > 0).all():
         raise FitError("plate size must be > 0 m", path=source, column=size_col)
+    if (z < 0).any():
+        from ...table_io import _at
+
+        raise FitError(f"{int((z < 0).sum())} negative sinkage(s) at {_at(z < 0)} (first: {z[z < 0][0]:g} m): a "
+                       "plate cannot stand above the surface it is zeroed on; re-zero the run or remove the points",
+                       path=source, column="sinkage_m")
     if not (p > 0).any():
         raise FitError("no positive pressures in the table", path=source, column="pressure_kPa")
     group_col = next((c for c in PLATE_GROUP_COLUMNS if c in df.columns), None)
