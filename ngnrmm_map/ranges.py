@@ -162,6 +162,23 @@ TEXTURE_BY_COLUMN = {r.column: r for r in TEXTURE_RANGES}
 TEXTURE_BY_LAYER = {r.layer: r for r in TEXTURE_RANGES}
 BY_COLUMN = {r.column: r for r in STATE_RANGES + TABLE_RANGES}
 
+#: Measured quantities of a ``validate`` table (checked where they are read as measurements, so
+#: kept apart from :data:`BY_COLUMN`).
+MEASURED_RANGES = (
+    Range("sinkage_m", 0.0, 3.0, "m", reason="a wheel or track sinks below the surface it starts on, and less "
+          "than it is high (the largest tires are about 2 m in radius); beyond is a unit slip (mm?)"),
+    Range("drawbar_pull_N", -1e7, 1e7, "N", reason="drawbar pull is at most the vehicle's weight (10 MN bounds "
+          "the heaviest land vehicles) either way; beyond is a unit slip"),
+    Range("dp_coef", -2.0, 2.0, "", reason="drawbar pull over normal load: a soil's traction coefficient stays "
+          "below about 1.2; beyond is a value in percent"),
+    Range("motion_resistance_coef", -0.5, 2.0, "", reason="motion resistance over normal load (as mr_coef); "
+          "a measured coefficient near 0 may read slightly below it from the force sensor's noise"),
+    Range("torque_Nm", -1e7, 1e7, "N m", reason="wheel torque: 10 MN m bounds any land vehicle's wheel"),
+    Range("max_slope_pct", -1000.0, 1000.0, "%", reason="a slope in percent: 1000 % is 84 deg"),
+    Range("speed_kph", 0.0, 500.0, "km/h", reason="a land vehicle's speed: 500 km/h catches a value in m/h"),
+)
+MEASURED_BY_COLUMN = {r.column: r for r in MEASURED_RANGES}
+
 
 def bekker_modulus_bad(kc_kN_m_n1, kphi_kN_m_n2, width_m) -> np.ndarray:
     """Mask of rows whose Bekker modulus kc/b + kphi at the wheel width b is not > 0.

@@ -132,7 +132,7 @@ def hidden_truth(df, db, effect, magnitude=1.0, noise=1.0, seed=1, sd_columns=Fa
     res = df.copy()
     z = out["sinkage_m"]
     z_sd = 0.04 * noise * (np.abs(z) + 0.1 * np.nanmedian(np.abs(z)))    # relative, with a floor
-    res["sinkage_m"] = z + z_sd * rng.standard_normal(len(df))
+    res["sinkage_m"] = np.maximum(z + z_sd * rng.standard_normal(len(df)), 0.0)   # a gauge reads no less than 0
     res["drawbar_pull_N"] = out["drawbar_pull_N"] + 0.015 * noise * df["load_N"] * rng.standard_normal(len(df))
     res["motion_resistance_coef"] = out["motion_resistance_coef"] + 0.004 * noise * rng.standard_normal(len(df))
     if sd_columns:
@@ -315,6 +315,6 @@ def sweep_truth(df, sinkage_sd_m=0.0005, dp_sd=0.01, seed=0):
         z[rows], dp[rows] = o["sinkage_m"], o["drawbar_pull_N"]
     rng = np.random.default_rng(seed + 500)
     out = df.copy()
-    out["sinkage_m"] = z + sinkage_sd_m * rng.standard_normal(len(df))
+    out["sinkage_m"] = np.maximum(z + sinkage_sd_m * rng.standard_normal(len(df)), 0.0)
     out["drawbar_pull_N"] = dp + dp_sd * df["load_N"].to_numpy(float) * rng.standard_normal(len(df))
     return out

@@ -242,3 +242,17 @@ def test_design_rows_keep_every_sweep_whole(tmp_path):
     assert (d.groupby(["test_id", "slip"]).size() == 2).all()
     assert d["slip"].max() == pytest.approx(df["slip"].max())
     assert len(r["design"]["ladder"]) == 1
+
+
+@pytest.mark.parametrize("col,value,word", [("sinkage_m", -0.01, "[0, 3] m"), ("sinkage_m", 1e306, "[0, 3] m"),
+                                            ("drawbar_pull_N", 1e306, "[-1e+07, 1e+07] N"),
+                                            ("motion_resistance_coef", 5.0, "[-0.5, 2]")])
+def test_measured_values_outside_physics_are_named(col, value, word):
+    """A negative sinkage or 1e306 in a measured column was validated as data; now an error naming
+    the column, the row and the range."""
+    df = sm.slip_sweeps(0).assign(motion_resistance_coef=0.1)
+    df.loc[2, col] = value
+    with pytest.raises(InputError) as e:
+        validate_frame(df, n_perm=19, n_boot=0)
+    msg = str(e.value)
+    assert col in msg and "row 3" in msg and word in msg, msg

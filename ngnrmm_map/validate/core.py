@@ -27,6 +27,7 @@ import pandas as pd
 
 from ..config import ModelOptions
 from ..errors import InputError
+from ..ranges import MEASURED_BY_COLUMN
 from ..table_io import _at, _plural, _require, check_table, numeric_column
 from .diagnose import covariate_structure, make_folds
 from .noise import misfit, noise_model
@@ -87,7 +88,8 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
     """
     t0 = time.monotonic()
     df = check_table(df, source).reset_index(drop=True)
-    measured = {q: numeric_column(df, q, source, empty_hint="if not measured") for q in MEASURED if q in df.columns}
+    measured = {q: numeric_column(df, q, source, rng=MEASURED_BY_COLUMN.get(q), empty_hint="if not measured")
+                for q in MEASURED if q in df.columns}
     measured = {q: v for q, v in measured.items() if np.isfinite(v).any()}
     quantities = list(measured)
     if not quantities:
