@@ -36,7 +36,7 @@ from ..physics.extensions import FIELD_K, FIELD_SHEAR, Mechanism, hinge_design
 from ..table import SOIL_PARAM_COLUMNS, PreparedRows, evaluate_prepared
 from .diagnose import _knots
 from .paired import paired_max_p, paired_p  # noqa: F401
-from .scoring import RELATIVE, diagnostic_scale
+from .scoring import diagnostic_scale
 
 #: log-multiplier range of the per-row field (a factor of e^4 ~ 55 either way)
 FIELD_LIMIT = 4.0
@@ -178,12 +178,7 @@ def residual_weights(setup) -> dict:
     base, _ = setup.predict(np.ones(len(setup.df), bool), [])
     out = {}
     for q in setup.quantities:
-        if q in RELATIVE:
-            den = np.abs(base[q]) + 0.1 * np.nanmedian(np.abs(base[q]))
-        elif q == "drawbar_pull_N":
-            den = np.asarray(base["normal_load_N"], float)
-        else:
-            den = np.ones(len(setup.df))
+        den = diagnostic_scale(q, base)
         w = 1.0 / np.where(np.isfinite(den) & (den > 0), den, np.nan)
         r = (base[q] - setup.measured[q]) * w
         rms = float(np.sqrt(np.nanmean(r * r))) if np.isfinite(r).any() else 1.0

@@ -158,7 +158,7 @@ def leading(scan):
 
 def _route_note(f) -> str:
     """The within-group evidence of a covariate established by it (empty otherwise)."""
-    if not f or f.get("route") != "within":
+    if not f or f.get("by") != ["within"]:
         return ""
     return f" within groups ({_evidence(f)})"
 
@@ -232,7 +232,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
         flex[c]["p"] = float(min(adj_g[c], adj_w.get(c, 1.0)))
         by_groups = adj_g[c] < ALPHA and flex[c]["gain"] >= MIN_GAIN
         by_within = bool(w) and adj_w[c] < ALPHA and w["within_gain"] >= MIN_WITHIN_GAIN
-        flex[c]["route"] = "groups" if by_groups else "within" if by_within else None
+        # the tests that establish the covariate (empty: not significant)
         flex[c]["by"] = [t for t, ok in (("groups", by_groups), ("within", by_within)) if ok]
     result["covariate_scan"] = sorted(({"name": c, "heldout_gain": flex[c]["gain"], "p_value": flex[c]["p"],
                                         "p_groups": flex[c]["p_groups"], "p_within": flex[c]["p_within"],
@@ -243,7 +243,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     # the significant covariates, largest gain first: the held-out gain, or for one established
     # within groups its within-group gain where that is larger (a sweep inside groups of unlike
     # soils can explain more within them than it transfers to a held-out group)
-    sig = sorted((d["name"] for d in result["covariate_scan"] if flex[d["name"]]["route"]),
+    sig = sorted((d["name"] for d in result["covariate_scan"] if flex[d["name"]]["by"]),
                  key=lambda c: -max(flex[c]["gain"], flex[c]["within_gain"] or -1.0))
 
     # every applicable mechanism form, scored the same way (the decision looks only at the winner's)

@@ -12,6 +12,7 @@ from ..config import ModelOptions
 from ..physics.extensions import apply_empirical, hinge_eval
 from ..table import evaluate_prepared, prepare_rows
 from .diagnose import fit_hinge
+from .noise import condition_columns
 
 MEASURED = ("drawbar_pull_N", "dp_coef", "sinkage_m", "motion_resistance_coef", "torque_Nm",
             "max_slope_pct", "go", "speed_kph")
@@ -114,9 +115,7 @@ def diagnostic_scale(q, pred):
 def derived_covariates(df, baseline, prep):
     """Condition columns plus |slip|, predicted sinkage / radius and saturation."""
     cov = {}
-    for c in df.columns:
-        if c in MEASURED or c in ID_COLUMNS or (c.endswith("_sd") and c[:-3] in MEASURED):
-            continue
+    for c in condition_columns(df, MEASURED, ID_COLUMNS):
         v = pd.to_numeric(df[c], errors="coerce")
         if v.notna().sum() >= 8 and v.nunique() > 1:
             cov[c] = v.to_numpy(dtype=float)
