@@ -135,17 +135,20 @@ class TerrainFactors:
 
     def apply(self, stack, fields, lim: CellLimits, grade):
         """Set the limiting factor of the capped cells and the NOGO of water and dense stands in
-        the chunk's output ``stack`` (rows ``fields``), in place."""
+        the chunk's output ``stack`` (rows ``fields``; a stack without the limiting factor, e.g.
+        the speeds by heading alone, gets the NOGO), in place."""
         at = {f: q for q, f in enumerate(fields)}
-        lf = stack[at["limiting_factor"]]
-        capped = lim.cap_code > 0
-        at_cap = capped & (lf == _LF["max_speed"])
-        below_min = capped & (lf == _LF["min_speed"]) & (lim.cap_kph < self.vmin_kph)
-        lf[at_cap | below_min] = lim.cap_code[at_cap | below_min]
+        lf = stack[at["limiting_factor"]] if "limiting_factor" in at else None
+        if lf is not None:
+            capped = lim.cap_code > 0
+            at_cap = capped & (lf == _LF["max_speed"])
+            below_min = capped & (lf == _LF["min_speed"]) & (lim.cap_kph < self.vmin_kph)
+            lf[at_cap | below_min] = lim.cap_code[at_cap | below_min]
         nogo = (lim.nogo_code > 0) & np.isfinite(grade)
         if not nogo.any():
             return stack
-        lf[nogo] = lim.nogo_code[nogo]
+        if lf is not None:
+            lf[nogo] = lim.nogo_code[nogo]
         for f in NOGO_ZERO_ROWS:
             if f in at:
                 stack[at[f]][nogo] = 0.0

@@ -35,7 +35,9 @@ from .io.writers import StackSink, WindowWriter, blocksize, cast_for, check_free
     estimate_output_bytes, open_stage, publish
 from .manifest import Stats
 from .models import model_spec
+from .codes import HEADING_SPEED_FIELDS
 from .models.gear import Gear
+from .models.stochastic import HEADING_ROWS as STOCHASTIC_HEADING_ROWS
 from .models.terms import compile_terms, for_map
 from .progress import COMPUTE_END, COMPUTE_START, JsonProgress, emit_progress, progress_kind
 from .scheduler import check_scheduler, compute_distributed, is_distributed
@@ -83,6 +85,10 @@ def chunk_context(options, db, gear, paths, **kw) -> ChunkContext:
     return ChunkContext(model=model_spec(options.name), db=db, gear=gear, options=options, paths=paths, **kw)
 
 
+#: the stack rows that need the cells' upslope azimuth (speeds and stochastic rows by heading)
+_HEADING_FIELDS = frozenset(HEADING_SPEED_FIELDS + STOCHASTIC_HEADING_ROWS)
+
+
 def build_map(run: ResolvedRun, chunks=None, io_only=False, unc=None, fields=BLOCK_FIELDS) -> MapGraph:
     """Check the run's grid, inputs and vehicle and build its lazy map (no chunk is computed).
 
@@ -95,7 +101,9 @@ def build_map(run: ResolvedRun, chunks=None, io_only=False, unc=None, fields=BLO
     grid = target_grid(run)
     layers, paths = build_inputs(run, grid, chunks)
     model = model_spec(run.model.name)
-    headings = run.config.outputs.by_heading and model.per_heading
+    # the upslope azimuth for the per-heading rows, where the run writes them or a caller asks for
+    # them (a route on a run that did not write them: ``routes.speeds.heading_codes``)
+    headings = model.per_heading and (run.config.outputs.by_heading or bool(set(fields) & _HEADING_FIELDS))
     extra: dict = {}
     if headings:            # grade and upslope azimuth from one read of each DEM window
         grade, extra["aspect"] = slope_layers(paths["dem"], grid, chunks)

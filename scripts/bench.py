@@ -18,8 +18,13 @@ figures (all, in this order, or those of ``--only``; ``make bench ONLY=startup,d
 * ``terrain_factors``: the by-heading run with a land-cover and a roughness raster against it;
 * ``default``: the default ``run`` (``default.yaml``: inputs, vehicle, database, output folder)
   from outside, a new process, against ``scripts/plain_floor.py --outputs default`` (the same
-  five GeoTIFFs, dtypes and codecs), warm, best of two interleaved: ``ratio_default``; and against
-  the plain floor of ``ratio_plain``: ``ratio_default_vs_plain``;
+  four GeoTIFFs, dtypes and codecs), warm, best of two interleaved: ``ratio_default``; against
+  the plain floor of ``ratio_plain``: ``ratio_default_vs_plain``; and the same run with
+  ``--by-heading`` against ``plain_floor.py --outputs by_heading``: ``ratio_default_by_heading``;
+* ``route_default``: ``route`` corner to corner from outside on the default run's folder (no
+  speeds by heading: computed from the inputs) against the same route on the by-heading run's
+  folder (read from its raster), best of two interleaved: ``route_computed_s``, ``route_file_s``,
+  their ratio ``ratio_route_computed`` and each one's peak RSS;
 * ``startup``: a default run of a 64 x 64 theatre from outside against the plain floor script
   writing three maps of it, warm, best of five interleaved: ``startup_s``, ``startup_ratio``;
   ``help_s``;
@@ -47,6 +52,7 @@ import argparse
 import json
 import os
 import shutil
+import subprocess
 import sys
 import threading
 import time
@@ -172,8 +178,6 @@ def plain_floor(folder: Path, out: Path, block: int = 512) -> float:
 
 def _wall(cmd, **kw) -> float:
     """Wall time [s] of ``cmd`` as a new process (its output captured; a failure raises)."""
-    import subprocess
-
     t = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, **kw)
     return time.perf_counter() - t
@@ -203,7 +207,7 @@ def interleaved(cmds: dict, rounds: int) -> dict:
 
 def startup_times(workdir: Path, rounds: int = 5) -> dict:
     """Start-up from outside, each a new process, warm, best of ``rounds`` interleaved:
-    ``startup_s`` a default run of a 64 x 64 theatre (``default.yaml``: the five GeoTIFFs, styles,
+    ``startup_s`` a default run of a 64 x 64 theatre (``default.yaml``: the four GeoTIFFs, styles,
     quicklook, STAC Item), ``startup_floor_s`` the plain floor script writing three maps of it
     (``scripts/plain_floor.py``: numpy and rasterio), ``startup_ratio`` the two's ratio;
     ``startup_three_outputs_s`` the bench's three-output run (``bench.yaml``: no quicklook, no
@@ -221,13 +225,18 @@ def startup_times(workdir: Path, rounds: int = 5) -> dict:
 
 def default_run_times(work: Path, chunks: int, rounds: int = 2) -> dict:
     """The default run (``default.yaml``: inputs, vehicle, database and an output folder; it writes
-    GO/NOGO, speed made good, limiting factor, data quality and the 8-band speeds by heading, their
-    styles, the quicklook and the STAC Item) from outside, against the plain floor script writing
-    the same five GeoTIFFs (``scripts/plain_floor.py --outputs default``), warm, best of
-    ``rounds`` interleaved: ``ratio_default``; and against the in-process three-map plain floor of
-    ``ratio_plain`` (:func:`plain_floor`, timed in the same rounds): ``ratio_default_vs_plain``."""
-    cmds = {"default_s": _run_cmd(write_config(work, chunks, default=True), work / "run_default"),
-            "default_floor_s": _floor_cmd(work, work / "plain_default", "default")}
+    GO/NOGO, speed made good, limiting factor and data quality, their styles, the quicklook and
+    the STAC Item) from outside, against the plain floor script writing the same four GeoTIFFs
+    (``scripts/plain_floor.py --outputs default``), warm, best of ``rounds`` interleaved:
+    ``ratio_default``; against the in-process three-map plain floor of ``ratio_plain``
+    (:func:`plain_floor`, timed in the same rounds): ``ratio_default_vs_plain``; the same run with
+    ``--by-heading`` (also the 8-band speeds by heading) against ``plain_floor.py --outputs
+    by_heading``: ``ratio_default_by_heading``."""
+    cfg = write_config(work, chunks, default=True)
+    cmds = {"default_s": _run_cmd(cfg, work / "run_default"),
+            "default_floor_s": _floor_cmd(work, work / "plain_default", "default"),
+            "default_by_heading_s": _run_cmd(cfg, work / "run_default_heading") + ["--by-heading"],
+            "default_by_heading_floor_s": _floor_cmd(work, work / "plain_by_heading", "by_heading")}
     for cmd in cmds.values():
         _wall(cmd)
     best = {k: np.inf for k in (*cmds, "plain_floor_s")}
@@ -238,8 +247,50 @@ def default_run_times(work: Path, chunks: int, rounds: int = 2) -> dict:
     out = {k: round(v, 2) for k, v in best.items()}
     out["ratio_default"] = round(best["default_s"] / best["default_floor_s"], 3)
     out["ratio_default_vs_plain"] = round(best["default_s"] / best["plain_floor_s"], 3)
+    out["ratio_default_by_heading"] = round(best["default_by_heading_s"] / best["default_by_heading_floor_s"], 3)
     man = json.loads((work / "run_default" / "manifest.json").read_text())
     out["default_timings_s"] = man["timings_s"]
+    return out
+
+
+def route_times(work: Path, chunks: int, rounds: int = 2) -> dict:
+    """``route`` from the upper-left to the lower-right cell's centre, from outside: on the default
+    run's folder (``run_default``: no speeds by heading, so route computes them from the run's
+    inputs) and on the by-heading default run's folder (``run_default_heading``, read from
+    ``speed_by_heading_kph.tif``), best of ``rounds`` interleaved, with each route's peak RSS
+    (the child's resident set, sampled every 20 ms)."""
+    import psutil
+    import rasterio
+
+    cfg = write_config(work, chunks, default=True)
+    folders = {"route_computed_s": work / "run_default", "route_file_s": work / "run_default_heading"}
+    for key, folder in folders.items():
+        if not (folder / "manifest.json").exists():
+            _wall(_run_cmd(cfg, folder) + (["--by-heading"] if key == "route_file_s" else []))
+    with rasterio.open(work / "run_default" / "go_nogo.tif") as ds:
+        t, w, h = ds.transform, ds.width, ds.height
+    a = t * (0.5, 0.5)
+    z = t * (w - 0.5, h - 0.5)
+    cmds = {k: [sys.executable, "-m", "ngnrmm_map.cli.main", "route", str(f), "--from", f"{a[0]},{a[1]}", "--to",
+                f"{z[0]},{z[1]}", "--out", str(work / f"{k}.gpkg"), "--overwrite"] for k, f in folders.items()}
+    best = {k: np.inf for k in cmds}
+    rss = {k: 0 for k in cmds}
+    for _ in range(rounds):
+        for k, cmd in cmds.items():
+            t0 = time.perf_counter()
+            proc = psutil.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            while proc.poll() is None:
+                try:
+                    rss[k] = max(rss[k], proc.memory_info().rss)
+                except psutil.Error:
+                    pass
+                time.sleep(0.02)
+            best[k] = min(best[k], time.perf_counter() - t0)
+            if proc.returncode:
+                raise SystemExit(f"bench: {' '.join(cmd)} exited with {proc.returncode}")
+    out = {k: round(v, 2) for k, v in best.items()}
+    out["ratio_route_computed"] = round(best["route_computed_s"] / best["route_file_s"], 3)
+    out.update({k[:-2] + "_peak_rss_mb": round(v / 2**20, 1) for k, v in rss.items()})
     return out
 
 
@@ -679,6 +730,11 @@ def group_default(b: Bench) -> None:
     b.res.update(default_run_times(b.work, b.a.chunks))
 
 
+def group_route_default(b: Bench) -> None:
+    """A route on the default run's folder (speeds by heading computed) against one on the by-heading run's."""
+    b.res.update(route_times(b.work, b.a.chunks))
+
+
 def group_startup(b: Bench) -> None:
     """A 64 x 64 default run from outside against a plain numpy + rasterio script; ``--help``."""
     b.res.update(startup_times(b.workdir))
@@ -744,7 +800,8 @@ def group_validate(b: Bench) -> None:
 
 #: the groups of figures, in the order ``make bench`` runs them: ``--only a,b`` runs those alone
 GROUPS = {"plain": group_plain, "heading": group_heading, "assimilate": group_assimilate,
-          "terrain_factors": group_terrain_factors, "default": group_default, "startup": group_startup,
+          "terrain_factors": group_terrain_factors, "default": group_default, "route_default": group_route_default,
+          "startup": group_startup,
           "kernel": group_kernel, "samples": group_samples, "stochastic": group_stochastic,
           "stochastic_large": group_stochastic_large, "validate": group_validate}
 
@@ -759,7 +816,7 @@ def selected_groups(a) -> list:
         return [n for n in GROUPS if n in names]
     skip = set()
     if a.no_heading:
-        skip |= {"heading", "assimilate", "terrain_factors", "default"}
+        skip |= {"heading", "assimilate", "terrain_factors", "default", "route_default"}
     if a.no_stochastic_run:
         skip.add("stochastic_large")
     for flag, group in (("no_stochastic_run", "stochastic"), ("no_assimilate", "assimilate"),
@@ -781,7 +838,8 @@ def main(argv=None):
     ap.add_argument("--only", default="", help="comma list of groups to run alone (default: all): "
                     + ", ".join(GROUPS))
     ap.add_argument("--no-heading", action="store_true",
-                    help="skip the by-heading runs: groups heading, default, assimilate, terrain_factors")
+                    help="skip the by-heading runs: groups heading, default, route_default, assimilate, "
+                    "terrain_factors")
     ap.add_argument("--no-stochastic-run", action="store_true",
                     help="skip the measured 100-sample runs of a 2048^2 theatre and of the bench theatre (groups "
                     "stochastic, stochastic_large)")

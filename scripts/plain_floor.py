@@ -1,6 +1,6 @@
 """The plain floor of a run, as its own process: what a rasterio user would write for a theatre.
 
-    python scripts/plain_floor.py THEATRE OUT [--outputs three|default] [--block 512]
+    python scripts/plain_floor.py THEATRE OUT [--outputs three|default|by_heading] [--block 512]
 
 Reads the six bench inputs of THEATRE (``dem.tif``, ``uscs.tif``, ``moisture_pct.tif``,
 ``dry_density_g_cm3.tif``, ``temperature_c.tif``, ``layer_depth_m.tif``) block by block and
@@ -9,8 +9,10 @@ outputs (``ngnrmm_map.io.writers.to_cog``: DEFLATE with the floating-point predi
 for floats, plain DEFLATE for classes; tiles of 256 up to 4096 cells a side, 512 beyond):
 
 * ``three``: go_nogo (uint8), speed_made_good_kph (float32), limiting_factor (uint8);
-* ``default``: those, data_quality (uint8) and speed_by_heading_kph (8 float32 bands), the
-  GeoTIFFs of a default ``run``.
+* ``default``: those and data_quality (uint8), the GeoTIFFs of a default ``run``;
+* ``by_heading``: those and speed_by_heading_kph (8 uint16 bands, DEFLATE with the horizontal
+  differencing predictor at level 3, as the run stores its speeds by heading), the GeoTIFFs of a
+  run with ``outputs: {by_heading: true}``.
 
 The values are copies and thresholds of the inputs (no model); no overviews, styles, quicklook,
 STAC Item or manifest. It imports only numpy and rasterio, so its wall time from outside is also
@@ -30,7 +32,9 @@ from rasterio.windows import Window
 
 INPUTS = ("dem", "uscs", "moisture_pct", "dry_density_g_cm3", "temperature_c", "layer_depth_m")
 FLOAT = {"compress": "deflate", "predictor": 3, "zlevel": 3}       # the outputs' FLOAT_CODEC
+QUANTISED = {"compress": "deflate", "predictor": 2, "zlevel": 3}   # FLOAT_CODEC on whole numbers
 CLASS = {"compress": "deflate"}
+CODECS = {"float32": FLOAT, "uint16": QUANTISED, "uint8": CLASS}
 
 
 def outputs(kind: str):
@@ -40,16 +44,19 @@ def outputs(kind: str):
              ("limiting_factor", "uint8", 255, [lambda a: a[1]])]
     if kind == "three":
         return three
-    heading = [lambda a, k=k: a[(0, 2, 3, 4, 5)[k % 5]] for k in range(8)]      # the float inputs in turn
-    return three + [("data_quality", "uint8", 255, [lambda a: (a[1] > 12).astype(np.uint8)]),
-                    ("speed_by_heading_kph", "float32", -9999.0, heading)]
+    default = three + [("data_quality", "uint8", 255, [lambda a: (a[1] > 12).astype(np.uint8)])]
+    if kind == "default":
+        return default
+    # the float inputs in turn, as whole hundredths clipped to the uint16 range
+    heading = [lambda a, k=k: np.clip(np.rint(a[(0, 2, 3, 4, 5)[k % 5]] * 100.0), 0, 65534) for k in range(8)]
+    return default + [("speed_by_heading_kph", "uint16", 65535, heading)]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("theatre")
     ap.add_argument("out")
-    ap.add_argument("--outputs", choices=("three", "default"), default="three")
+    ap.add_argument("--outputs", choices=("three", "default", "by_heading"), default="three")
     ap.add_argument("--block", type=int, default=512, help="read window side [cells]")
     a = ap.parse_args(argv)
     theatre, out = Path(a.theatre), Path(a.out)
@@ -61,7 +68,7 @@ def main(argv=None) -> int:
     dsts = [rasterio.open(out / f"{name}.tif", "w", driver="GTiff", width=ref.width, height=ref.height,
                           count=len(bands), dtype=dtype, nodata=nodata, crs=ref.crs, transform=ref.transform,
                           tiled=True, blockxsize=tile, blockysize=tile, BIGTIFF="IF_SAFER",
-                          **(FLOAT if dtype == "float32" else CLASS))
+                          **CODECS[dtype])
             for name, dtype, nodata, bands in specs]
     try:
         for r0 in range(0, ref.height, a.block):

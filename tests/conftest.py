@@ -99,7 +99,9 @@ def make_theatre(folder: Path, seed=0, overrides=None):
                    "layer_depth": "layer_depth_m.tif"},
         "vehicle": str(REPO / "configs/vehicles/light_utility_4x4.yaml"),
         "database": str(REPO / "configs/st_database.csv"),
-        "outputs": {"dir": "out", "intermediates": True},
+        # the speeds by heading written: most tests here read them (a run's default leaves them out,
+        # tests/test_heading_on_demand.py routes such a folder)
+        "outputs": {"dir": "out", "intermediates": True, "by_heading": True},
         "chunks": 32,
     }
     for k, v in (overrides or {}).items():

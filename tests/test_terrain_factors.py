@@ -130,7 +130,7 @@ def _run(cfg: Path, out: Path, **inputs):
     top = inputs.pop("_top", {})
     data["inputs"].update(inputs)
     data.update(top)
-    data["outputs"] = {"dir": str(out), "intermediates": True, **top.get("outputs", {})}
+    data["outputs"] = {"dir": str(out), "intermediates": True, "by_heading": True, **top.get("outputs", {})}
     p = cfg.parent / f"run_{out.name}.yaml"
     p.write_text(yaml.safe_dump(data))
     m = run_pipeline(load_run(p), progress=False)

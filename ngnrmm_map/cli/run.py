@@ -19,6 +19,9 @@ from .common import fail as _fail
 @click.option("--model", "model_name", type=click.Choice(["simple_terramechanics", "cone_index"]),
               help="soil model (overrides the config's model.name; default simple_terramechanics)")
 @click.option("--quicklook/--no-quicklook", default=None, help="draw quicklook.png (default: outputs.quicklook)")
+@click.option("--by-heading/--no-by-heading", default=None,
+              help="write speed_by_heading_kph.tif, the 8-heading speeds route and travel-time read (default: "
+                   "outputs.by_heading, off: they compute the speeds from the run's inputs)")
 @click.option("--quiet", is_flag=True, help="no progress bar (--progress none)")
 @click.option("--progress", "progress_kind", type=click.Choice(["bar", "json", "none"]), default=None,
               help="bar (default) | json: JSON lines on stderr ({\"event\": \"progress\", \"fraction\": 0.42, "
@@ -32,7 +35,7 @@ from .common import fail as _fail
 @click.option("--vehicle", "vehicles", default=None,
               help="map this vehicle instead of the config's: a packaged name or a vehicle YAML; a comma list maps "
                    "each (outputs in OUTPUTS_DIR-<vehicle>, or --out/<vehicle> for several)")
-def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_name, quicklook, quiet,
+def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_name, quicklook, by_heading, quiet,
         progress_kind, scheduler, samples, seed, vehicles):
     """Map the theatre described by CONFIG (YAML) and write COG GeoTIFFs."""
     from pathlib import Path
@@ -58,6 +61,9 @@ def run(config, out_dir, chunks, overwrite, intermediates, model_config, model_n
             from ..pipeline import run_pipeline
 
             r = load_run(config, model_override=model_config, model_name=model_name, vehicle=vehicle)
+            if by_heading is not None:       # into the configuration, so the manifest records it
+                r.config = r.config.model_copy(
+                    update={"outputs": r.config.outputs.model_copy(update={"by_heading": by_heading})})
             if vehicle is not None and out is None:        # a folder of its own beside the config's
                 out = f"{r.resolve(r.config.outputs.dir)}-{stem}"
             m = run_pipeline(r, out_dir=out, chunks=chunks, overwrite=overwrite,

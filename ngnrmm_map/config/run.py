@@ -200,7 +200,8 @@ class Outputs(_Strict):
     dir: str = "out"
     intermediates: bool = False
     quicklook: bool = True
-    by_heading: bool = Field(True, description="write speed_by_heading_kph.tif (8 headings; ST model)")
+    by_heading: bool = Field(False, description="write speed_by_heading_kph.tif (8 headings; ST model); without "
+                                                "it, route and travel-time compute the speeds from the run's inputs")
 
 
 class TileCorrelation(_Strict):

@@ -131,7 +131,7 @@ class _PointsAlgorithm(CliAlgorithm):
     """route and travel-time: a run folder and points (in the points' CRS, the command's --crs)."""
 
     def _run_dir(self, extra=()):
-        self.addParameter(QgsProcessingParameterFile("RUN_DIR", "Run folder (with speed_by_heading_kph.tif)",
+        self.addParameter(QgsProcessingParameterFile("RUN_DIR", "Run folder (of ngnrmm-map run)",
                                                      behavior=FOLDER))
         for key, title in extra:
             self.addParameter(QgsProcessingParameterPoint(key, title))

@@ -330,7 +330,7 @@ def travel_time_raster(run_dir, from_xy, out, crs: str | None = None, overwrite:
     stage, tmp = _tmp_beside(out, ".stage.tif"), _tmp_beside(out, ".tif")
     iso_tmp = None
     tags = {"run_id": run.run_id, "units": "s", "origin_x": repr(a.x), "origin_y": repr(a.y),
-            "source": run.path.name, "software": "ngnrmm-map travel-time"}
+            "source": run.source, "software": "ngnrmm-map travel-time"}
     if avoid is not None:
         tags["avoid"] = Path(avoid).name
     try:

@@ -69,6 +69,11 @@ def is_stochastic(manifest: dict) -> bool:
     return isinstance(((manifest.get("summary") or {}).get("uncertainty")), dict)
 
 
+#: why a route needs a run's inputs, for the messages of :func:`rebuild`
+_RECOMPUTES = ("route and travel-time recompute a stochastic run's samples, a column's passes and the speeds by "
+               "heading of a run without speed_by_heading_kph.tif from the run's inputs")
+
+
 def rebuild(run_dir, manifest: dict, grid, samples: bool = True) -> Rebuilt:
     """The run of the folder ``run_dir`` (its manifest ``manifest``) rebuilt, for its samples
     (``samples``) or deterministic; InputError naming the folder or the file where it cannot be
@@ -85,12 +90,13 @@ def rebuild(run_dir, manifest: dict, grid, samples: bool = True) -> Rebuilt:
             continue
         p = Path(entry["path"])
         if not p.exists():
-            raise InputError(f"the run's input '{name}' is missing; a route on a stochastic run recomputes the run's "
-                             "samples from its inputs (restore the file, or re-run the map)", path=p, layer=name)
+            raise InputError(f"the run's input '{name}' is missing; {_RECOMPUTES} (restore the file, or re-run the "
+                             "map)", path=p, layer=name)
         size = entry.get("bytes")
         if isinstance(size, int) and p.is_file() and p.stat().st_size != size:
             raise InputError(f"the run's input '{name}' has changed since the run ({p.stat().st_size} bytes, the run "
-                             f"read {size}); its samples cannot be recomputed: re-run the map", path=p, layer=name)
+                             f"read {size}); {_RECOMPUTES}, and cannot from another file: re-run the map", path=p,
+                             layer=name)
     try:
         cfg_data = dict(manifest["config"])
         cfg_data["model"] = manifest.get("model") or cfg_data.get("model")
@@ -110,7 +116,7 @@ def rebuild(run_dir, manifest: dict, grid, samples: bool = True) -> Rebuilt:
 
     g = target_grid(run)
     if (g.width, g.height) != (grid.width, grid.height) or not g.transform.almost_equals(grid.transform):
-        raise InputError("the run's configuration gives another grid than its speed raster's; re-run the map",
+        raise InputError("the run's configuration gives another grid than its outputs'; re-run the map",
                          path=run_dir)
     return rb
 
