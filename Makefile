@@ -84,7 +84,7 @@ compare: $(STAMP)  ## map the sample theatre with both soil models and compare t
 qgis-check: $(STAMP)  ## open the sample run's outputs in a headless QGIS, check their styles, render out/qgis-render.png
 	@command -v qgis >/dev/null 2>&1 || /usr/bin/python3 -c "import qgis.core" 2>/dev/null || \
 	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends qgis python3-qgis; }
-	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/qgis-check --overwrite --quiet
+	$(BIN)/ngnrmm-map run configs/sample.yaml --out out/qgis-check --overwrite --quiet --by-heading
 	QT_QPA_PLATFORM=offscreen /usr/bin/python3 scripts/qgis_check.py out/qgis-check --png out/qgis-render.png
 
 qgis-render: qgis-check  ## qgis-check, then copy its render to docs/qgis-render.png (the README's figure)
