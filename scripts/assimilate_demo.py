@@ -63,7 +63,8 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     exe = Path(sys.executable).with_name("ngnrmm-map")
     prior = out / "prior"
-    sh([exe, "run", ROOT / "configs/sample_soil.yaml", "--out", prior, "--overwrite", "--quiet", "--samples", args.samples])
+    sh([exe, "run", ROOT / "configs/sample_soil.yaml", "--out", prior, "--overwrite", "--quiet", "--samples", args.samples,
+        "--by-heading"])
 
     from ngnrmm_map.config import load_run
     from ngnrmm_map.grid import target_grid

@@ -73,7 +73,7 @@ def run_vehicle(config: Path, out: Path, vehicle: str, a, b, quiet, skip_runs=Fa
 
 
 def _commands(cfg, d, a, b, quiet):
-    sh(["run", cfg, "--out", d, "--overwrite", "--quiet", "--no-quicklook", "--no-intermediates"], quiet)
+    sh(["run", cfg, "--out", d, "--overwrite", "--quiet", "--no-quicklook", "--no-intermediates", "--by-heading"], quiet)
     sh(["route", d, "--from", xy(a), "--to", xy(b), "--out", beside(d, "route_ab.gpkg"), "--overwrite"], quiet)
     sh(["route", d, "--from", xy(b), "--to", xy(a), "--out", beside(d, "route_ba.gpkg"), "--overwrite"], quiet)
     sh(["travel-time", d, "--from", xy(a), "--out", beside(d, "tt_from_a.tif"), "--overwrite"], quiet)

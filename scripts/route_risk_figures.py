@@ -66,7 +66,7 @@ def run_vehicle(config, out, vehicle, a_exp, skip):
     d = out / vehicle
     if not skip:
         cfg = write_config(config, out, vehicle, a_exp)
-        r = sh(["run", cfg, "--out", d, "--overwrite", "--quiet", "--no-quicklook", "--no-intermediates"])
+        r = sh(["run", cfg, "--out", d, "--overwrite", "--quiet", "--no-quicklook", "--no-intermediates", "--by-heading"])
         if r.returncode:
             raise SystemExit(r.stderr)
     res = {"vehicle": vehicle}
