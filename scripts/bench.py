@@ -269,8 +269,8 @@ def route_times(work: Path, chunks: int, rounds: int = 2) -> dict:
             _wall(_run_cmd(cfg, folder) + (["--by-heading"] if key == "route_file_s" else []))
     with rasterio.open(work / "run_default" / "go_nogo.tif") as ds:
         t, w, h = ds.transform, ds.width, ds.height
-    a = t * (0.5, 0.5)
-    z = t * (w - 0.5, h - 0.5)
+    a = t @ (0.5, 0.5)
+    z = t @ (w - 0.5, h - 0.5)
     cmds = {k: [sys.executable, "-m", "ngnrmm_map.cli.main", "route", str(f), "--from", f"{a[0]},{a[1]}", "--to",
                 f"{z[0]},{z[1]}", "--out", str(work / f"{k}.gpkg"), "--overwrite"] for k, f in folders.items()}
     best = {k: np.inf for k in cmds}

@@ -52,7 +52,7 @@ def runs(tmp_path_factory):
 
 def _centre(folder, row, col):
     with rasterio.open(folder / "go_nogo.tif") as ds:
-        x, y = ds.transform * (col + 0.5, row + 0.5)
+        x, y = ds.transform @ (col + 0.5, row + 0.5)
     return f"{x},{y}"
 
 

@@ -98,6 +98,8 @@ def test_the_command_lines_parse_as_the_cli_options(tmp_path):
     """Every command line the algorithms build is accepted by that command's options."""
     lines = [commands.run_args("c.yaml", "o", vehicle="tracked_m113", model="cone_index", intermediates=True,
                                quicklook=False),
+             commands.run_args("c.yaml", "o", by_heading=True),
+             commands.run_args("c.yaml", "o", by_heading=False),
              commands.route_args("r", (1.5, 2), (3, 4.25), "x.gpkg", crs="EPSG:4326"),
              commands.route_args("r", (1, 2), (3, 4), "x.gpkg", via=[(5, 6.5), (7, 8)], avoid="a.gpkg",
                                  min_p_go=0.9, objective="p10", vehicles=10),

@@ -61,6 +61,8 @@ class MapAlgorithm(CliAlgorithm):
         p(QgsProcessingParameterBoolean("INTERMEDIATES", "Also write the intermediate maps (sinkage, slip, ...)",
                                         defaultValue=False))
         p(QgsProcessingParameterBoolean("QUICKLOOK", "Draw quicklook.png", defaultValue=True))
+        p(QgsProcessingParameterBoolean("BY_HEADING", "Also write the speeds by heading (for a folder routed many "
+                                        "times; without, each route computes them)", defaultValue=False))
         _overwrite(self)
         p(QgsProcessingParameterFolderDestination("OUTPUT_FOLDER", "Run folder"))
         for key, name in MAP_RESULTS.items():
@@ -109,7 +111,9 @@ class MapAlgorithm(CliAlgorithm):
                                  vehicle=vehicle, model=model,
                                  intermediates=True if self.parameterAsBoolean(parameters, "INTERMEDIATES",
                                                                                context) else None,
-                                 quicklook=self.parameterAsBoolean(parameters, "QUICKLOOK", context))
+                                 quicklook=self.parameterAsBoolean(parameters, "QUICKLOOK", context),
+                                 by_heading=True if self.parameterAsBoolean(parameters, "BY_HEADING", context)
+                                 else None)
         result = self.run_command(args, feedback)
         folder = result.outputs[0] if result.outputs else out
         manifest = os.path.join(folder, "manifest.json")

@@ -11,7 +11,8 @@ def _xy(point) -> str:
     return f"{float(point[0])!r},{float(point[1])!r}"
 
 
-def run_args(config, out_dir, overwrite=True, vehicle=None, model=None, intermediates=None, quicklook=True) -> list:
+def run_args(config, out_dir, overwrite=True, vehicle=None, model=None, intermediates=None, quicklook=True,
+             by_heading=None) -> list:
     """``run CONFIG --out DIR --progress json`` with the chosen options (None: the configuration's)."""
     args = ["run", str(config), "--out", str(out_dir), "--progress", "json"]
     if overwrite:
@@ -23,6 +24,8 @@ def run_args(config, out_dir, overwrite=True, vehicle=None, model=None, intermed
     if intermediates is not None:
         args.append("--intermediates" if intermediates else "--no-intermediates")
     args.append("--quicklook" if quicklook else "--no-quicklook")
+    if by_heading is not None:
+        args.append("--by-heading" if by_heading else "--no-by-heading")
     return args
 
 
