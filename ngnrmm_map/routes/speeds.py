@@ -21,6 +21,7 @@ import math
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rasterio
@@ -213,7 +214,9 @@ def heading_codes(run_dir: Path, manifest: dict, grid: Grid) -> np.ndarray:
     from dask import threaded
 
     with np.errstate(all="ignore"):
-        dask.compute(da.store(stack, Sink(), lock=False, compute=False), scheduler=threaded.get)
+        # a store target needs only __setitem__ (dask's annotation asks for an array)
+        target: Any = Sink()
+        dask.compute(da.store(stack, target, lock=False, compute=False), scheduler=threaded.get)
     log.info("speeds by heading computed in %.1f s", time.perf_counter() - t0)
     return out
 
