@@ -24,7 +24,7 @@ from synth_measurements import CLASSES, NO_MECHANISM, judge, make_class, steps_o
 
 
 def one(args):
-    name, seed = args
+    name, seed, args_perm = args
     from ngnrmm_map.soil.database import SoilDatabase
     from ngnrmm_map.validate import validate_steps
 
@@ -32,7 +32,8 @@ def one(args):
 
     db = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
     try:
-        rs, _ = validate_steps(make_class(name, seed, db), steps_of(name), db=db, n_perm=199, n_boot=0, seed=seed)
+        rs, _ = validate_steps(make_class(name, seed, db), steps_of(name), db=db, n_perm=args_perm, n_boot=0,
+                               seed=seed)
     except InputError as e:     # validate refuses the table (a value outside its physical range): no cause named
         return {"class": name, "seed": seed, "cause": "table refused", "covariate": None, "covariates": None,
                 "verdict": "honest", "error": str(e)}
@@ -68,10 +69,15 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--first-seed", type=int, default=0, help="seeds first-seed .. first-seed+seeds-1")
     ap.add_argument("--classes", default="", help="comma-separated subset")
+    ap.add_argument("--permutations", type=int, default=None,
+                    help="resamples of each test (default: validate's own, ngnrmm_map.validate.core.N_PERM)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
+    from ngnrmm_map.validate.core import N_PERM
+
+    n_perm = a.permutations or N_PERM
     names = [c for c in a.classes.split(",") if c] or list(CLASSES)
-    work = [(n, s) for n in names for s in range(a.first_seed, a.first_seed + a.seeds)]
+    work = [(n, s, n_perm) for n in names for s in range(a.first_seed, a.first_seed + a.seeds)]
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(one, work))
     print(table(rows, a.seeds))

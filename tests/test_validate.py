@@ -179,3 +179,11 @@ def test_real_cmu_smooth_wheel_names_slip_sinkage(tmp_path):
     assert r["quantities"]["sinkage_m"]["bias"] < -0.01          # the static law under-predicts sinkage
     assert r["finding"]["cause"] == "slip_sinkage" and r["finding"]["covariate"] == "slip"
     assert r["gain"]["sinkage_m"]["relative_gain"] > 0.5
+
+
+def test_the_cli_resamples_as_the_library_does():
+    """``validate --permutations`` defaults to the library's ``N_PERM`` (the hit-rate table's)."""
+    from ngnrmm_map.validate.core import N_PERM
+
+    opt = next(p for p in cli.commands["validate"].params if p.name == "permutations")
+    assert opt.default == N_PERM == 999

@@ -15,8 +15,9 @@ from .common import fail
 @click.option("--folds", default=5, show_default=True, type=click.IntRange(2, 50), help="cross-validation folds")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(0, 2**32 - 1),
               help="seed of the folds, permutations and bootstrap")
-@click.option("--permutations", default=199, show_default=True, type=click.IntRange(19, 10000),
-              help="resamples of each significance test (permutations)")
+@click.option("--permutations", default=999, show_default=True, type=click.IntRange(19, 10000),
+              help="resamples of each significance test (permutations; fewer lose power where many covariates "
+                   "are scanned: docs/validation-method.md)")
 @click.option("--bootstrap", default=50, show_default=True, type=click.IntRange(0, 2000), help="bootstrap refits for CIs")
 @click.option("--database", type=click.Path(dir_okay=False),
               help="soil database: 'default' (the packaged one, the default) or the path of a database CSV")

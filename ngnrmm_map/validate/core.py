@@ -100,8 +100,15 @@ def decision_sample(groups, n: int, seed: int, cap: int = MAX_DECISION_ROWS) -> 
     return keep
 
 
+#: resamples of each significance test by default (``validate --permutations``): the covariate scan's
+#: family-wise min-P p over about ten covariates moves in steps of about ten resamples' share, so
+#: with 199 a covariate whose observed statistic is second in its own null lands at p 0.055, above
+#: the level; with 999 at about 0.01 (docs/validation-method.md, "Resamples")
+N_PERM = 999
+
+
 def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", options: ModelOptions = ModelOptions(),
-                   n_folds=5, seed=0, n_perm=199, n_boot=50, source="table", noise: dict | None = None,
+                   n_folds=5, seed=0, n_perm=N_PERM, n_boot=50, source="table", noise: dict | None = None,
                    design: dict | None = None):
     """Run the whole validation on a measurement table; returns (result dict, plot data).
 

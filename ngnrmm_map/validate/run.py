@@ -13,7 +13,7 @@ from ..io.folder import ResultFolder
 from ..io.verify import writing
 from ..soil.database import SoilDatabase
 from ..table import default_config_path, read_table
-from .core import extension_specs, validate_steps
+from .core import N_PERM, extension_specs, validate_steps
 from .report import write_report
 
 #: Significant digits of the numbers validate writes (JSON, extended model): reruns on the same
@@ -26,7 +26,7 @@ REPORT_FILES = ("report.md", "extended_model.yaml", "measured_vs_predicted.png",
 
 
 def validate_file(measured_csv, json_out, report_dir, n_folds=5, seed=0, database=None, vehicles_dir=None,
-                  model_config=None, n_perm=199, n_boot=50, overwrite=False, steps=1, noise=None,
+                  model_config=None, n_perm=N_PERM, n_boot=50, overwrite=False, steps=1, noise=None,
                   design_out=None, design_rows=None, design_ranges=None) -> dict:
     """Validate a measurement file; with ``steps`` > 1 each finding's calibration and extension are
     added to the model and the analysis repeats on what remains (stopping at 'none',
