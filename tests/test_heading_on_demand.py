@@ -83,6 +83,8 @@ def test_route_and_travel_time_equal_those_on_the_written_raster(runs, tmp_path)
     for name in ("file", "computed"):
         r = invoke("route", runs / name, "--from", a, "--to", b, "--out", tmp_path / f"{name}.gpkg")
         assert r.exit_code == 0, r.output
+        # the wait is announced where there is one
+        assert ("computing the speeds by heading from the run's inputs" in r.output) == (name == "computed")
         got[name] = gpd.read_file(tmp_path / f"{name}.gpkg")
         r = invoke("travel-time", runs / name, "--from", a, "--out", tmp_path / f"{name}.tif")
         assert r.exit_code == 0, r.output

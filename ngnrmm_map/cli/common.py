@@ -15,6 +15,19 @@ def echo_warnings(warnings):
         click.echo(f"warning: {w}", err=True)
 
 
+def note_computed_speeds(run_dir) -> None:
+    """Say on stderr, before the wait, that a run folder without the speeds by heading has them
+    computed from the run's inputs (a share of a run's compute, at every call)."""
+    from pathlib import Path
+
+    from ..routes.speeds import SPEED_FILE
+
+    folder = Path(run_dir)
+    if (folder / "manifest.json").is_file() and not (folder / SPEED_FILE).exists():
+        click.echo(f"note: {folder} has no {SPEED_FILE}: computing the speeds by heading from the run's inputs "
+                   "(map with --by-heading to write them once for a folder routed many times)", err=True)
+
+
 def fail(exc: Exception):
     """Print ``error: <message>`` to stderr and exit 2 (our errors) or 1 (anything else)."""
     click.echo(f"error: {exc}", err=True)

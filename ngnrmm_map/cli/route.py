@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from ..errors import NgnrmmError
-from .common import fail as _fail
+from .common import fail as _fail, note_computed_speeds
 
 _POINT_HELP = "two finite numbers separated by a comma"
 
@@ -87,7 +87,8 @@ AVOID_HELP = ("vector file of polygons closed to travel (any CRS; every cell the
 def route(run_dir, from_xy, to, via, avoid, crs, out, min_p_go, objective, vehicles, overwrite, progress_kind):
     """Least-time route between two points over a run's direction-dependent speeds.
 
-    Reads RUN_DIR/speed_by_heading_kph.tif; writes a GeoPackage with one LineString per
+    Reads RUN_DIR/speed_by_heading_kph.tif (a run made without it, the default: the same speeds
+    computed from the run's inputs); writes a GeoPackage with one LineString per
     destination (layer 'route', run CRS, through cell centres and the --via points) and
     travel_time_s, length_m, mean_speed_kph, run_id, from_x, from_y, to_x, to_y (to_name for a
     file of destinations, via with --via, avoid with --avoid). On a stochastic run also
@@ -103,6 +104,7 @@ def route(run_dir, from_xy, to, via, avoid, crs, out, min_p_go, objective, vehic
             emit_progress(0.0, "search")
         from ..routes import find_routes
 
+        note_computed_speeds(run_dir)
         r = find_routes(run_dir, from_xy, to, out, crs=crs, overwrite=overwrite, via=via, avoid=avoid,
                         min_p_go=min_p_go, objective=objective, vehicles=vehicles)
     except NgnrmmError as exc:

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..errors import NgnrmmError
-from .common import fail as _fail
+from .common import fail as _fail, note_computed_speeds
 from .route import AVOID_HELP, POINT
 
 
@@ -45,7 +45,8 @@ class SecondsListType(click.ParamType):
 def travel_time(run_dir, from_xy, crs, avoid, out, isochrones, isochrones_out, overwrite, progress_kind):
     """Least travel time from one point to every cell of a run (direction-dependent speeds).
 
-    Reads RUN_DIR/speed_by_heading_kph.tif; writes a float32 COG of seconds, 0 at the origin,
+    Reads RUN_DIR/speed_by_heading_kph.tif (a run made without it, the default: the same speeds
+    computed from the run's inputs); writes a float32 COG of seconds, 0 at the origin,
     -9999 (nodata) where unreachable or nodata, tagged with the run's run_id; with --isochrones,
     the area reachable within each time as (multi)polygons.
     """
@@ -59,6 +60,7 @@ def travel_time(run_dir, from_xy, crs, avoid, out, isochrones, isochrones_out, o
             emit_progress(0.0, "search")
         from ..routes import travel_time_raster
 
+        note_computed_speeds(run_dir)
         r = travel_time_raster(run_dir, from_xy, out, crs=crs, overwrite=overwrite, avoid=avoid,
                                isochrones=isochrones or (), isochrones_out=isochrones_out)
     except NgnrmmError as exc:
