@@ -23,6 +23,7 @@ import rasterio
 
 from . import codes
 from . import manifest as run_manifest
+from .codes import HEADING_SPEED_FIELDS
 from .chunk import BLOCK_FIELDS, CHECKED_LAYERS, ChunkContext, Stochastic, io_block as _io_block, \
     model_block as _model_block, stack_fields
 from .config import ResolvedRun
@@ -35,7 +36,6 @@ from .io.writers import StackSink, WindowWriter, blocksize, cast_for, check_free
     estimate_output_bytes, open_stage, publish
 from .manifest import Stats
 from .models import model_spec
-from .codes import HEADING_SPEED_FIELDS
 from .models.gear import Gear
 from .models.stochastic import HEADING_ROWS as STOCHASTIC_HEADING_ROWS
 from .models.terms import compile_terms, for_map
@@ -101,9 +101,9 @@ def build_map(run: ResolvedRun, chunks=None, io_only=False, unc=None, fields=BLO
     grid = target_grid(run)
     layers, paths = build_inputs(run, grid, chunks)
     model = model_spec(run.model.name)
-    # the upslope azimuth for the per-heading rows, where the run writes them or a caller asks for
-    # them (a route on a run that did not write them: ``routes.speeds.heading_codes``)
-    headings = model.per_heading and (run.config.outputs.by_heading or bool(set(fields) & _HEADING_FIELDS))
+    # the upslope azimuth where per-heading rows are asked for (a run writing them, a route on a run
+    # that did not: ``routes.speeds.heading_codes``)
+    headings = model.per_heading and bool(set(fields) & _HEADING_FIELDS)
     extra: dict = {}
     if headings:            # grade and upslope azimuth from one read of each DEM window
         grade, extra["aspect"] = slope_layers(paths["dem"], grid, chunks)

@@ -65,11 +65,11 @@ def test_the_default_run_writes_no_heading_raster_and_the_flag_writes_it(runs):
 
 
 def test_computed_codes_are_the_written_raster(runs):
-    from ngnrmm_map.routes.speeds import heading_codes, open_run
+    from ngnrmm_map.routes.speeds import open_run
 
     run = open_run(runs / "computed")
     assert run.computed is not None
-    codes = heading_codes(runs / "computed", read_manifest(runs / "computed"), run.grid)
+    codes = run.computed.codes()
     with rasterio.open(runs / "file" / HEADING) as ds:
         written = ds.read()
     np.testing.assert_array_equal(codes.transpose(2, 0, 1), written)

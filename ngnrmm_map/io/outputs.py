@@ -9,7 +9,7 @@ from .. import codes, quality
 from .._version import __version__
 from .styles import GO_CLASSES, LIMITING_CLASSES, USCS_CLASSES
 from ..codes import HEADING_SPEED_FIELDS, HEADINGS_DEG
-from .writers import FLOAT_NODATA, OutputSpec
+from .writers import FLOAT_NODATA, OutputSpec, cast_for
 
 ST, CI = "simple_terramechanics", "cone_index"
 #: the per-heading speeds' step [km/h] and nodata: uint16 whole multiples of the step, to 655.34
@@ -65,6 +65,13 @@ OUTPUTS = (
 )
 #: the per-heading output's file name (``outputs: {by_heading: false}`` leaves it out)
 BY_HEADING = "speed_by_heading_kph.tif"
+
+
+def heading_cast():
+    """The cast of the per-heading speeds [km/h, NaN nodata] into the uint16 codes
+    ``speed_by_heading_kph.tif`` stores (``io.writers.cast_for`` of that output): what a run
+    writes, and what a route on a run without the raster computes (``routes.speeds``)."""
+    return cast_for(next(o for o in OUTPUTS if o.name == BY_HEADING))
 #: the outputs of a stochastic run (``uncertainty:``), beside the deterministic ones
 STOCHASTIC_OUTPUTS = (
     OutputSpec("p_go.tif", "p_go", "float32", FLOAT_NODATA, "probability of GO (fraction of Monte Carlo samples GO)",

@@ -242,6 +242,8 @@ def _draw_parameters(f, m, draw, z, dr, seed, keys, s0, s, nostd):
 
 #: the percentiles a stochastic map reports
 _QS = np.array([0.1, 0.5, 0.9])
+#: the 10th percentile's place in :data:`_QS` (the per-heading p10 rows)
+_Q10 = int(np.flatnonzero(_QS == 0.1)[0])
 #: up to this many samples a block's cells are sorted together by a sorting network (SIMD lanes
 #: over the cells, :func:`_sort_columns`); beyond, each cell's samples by a sort
 _NETWORK_MAX = 256
@@ -472,11 +474,11 @@ def _heading_summary(s0, m, ok0, has_power, N, counts, hspd, mode, sort, out):
             if mode != HEADINGS_P10:
                 out[_P10_H + k, c] = np.nan
             elif by_columns:
-                out[_P10_H + k, c] = pcs[0, j]
+                out[_P10_H + k, c] = pcs[_Q10, j]
             else:
                 one[:] = hspd[k, :N, j]
                 _percentiles(one, N, ranks, pct)
-                out[_P10_H + k, c] = pct[0]
+                out[_P10_H + k, c] = pct[_Q10]
 
 
 @jit

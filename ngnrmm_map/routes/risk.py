@@ -176,15 +176,14 @@ SPEED_ROWS = HEADING_SPEED_FIELDS
 
 
 def _as_stored(kph: np.ndarray) -> np.ndarray:
-    """km/h as ``speed_by_heading_kph.tif`` stores and ``route`` reads them: whole steps of
-    0.01 km/h (:data:`~ngnrmm_map.io.outputs.HEADING_STEP_KPH`, float32 arithmetic), NaN kept."""
-    from ..io.outputs import HEADING_STEP_KPH
+    """km/h as ``speed_by_heading_kph.tif`` stores and ``route`` reads them: the raster's codes
+    (``io.outputs.heading_cast``) times the step (:data:`~ngnrmm_map.io.outputs.HEADING_STEP_KPH`,
+    float32 arithmetic), NaN kept."""
+    from ..io.outputs import HEADING_NODATA, HEADING_STEP_KPH, heading_cast
 
-    step = np.float32(HEADING_STEP_KPH)
-    v = np.asarray(kph, np.float32)
     with np.errstate(invalid="ignore"):
-        q = np.minimum(np.rint(v / step), np.float32(65534.0))
-    return np.where(np.isfinite(v), q.astype(np.uint16).astype(np.float32) * step, np.nan).astype(np.float32)
+        codes = heading_cast()(np.asarray(kph, np.float32))
+    return np.where(codes == HEADING_NODATA, np.float32(np.nan), codes.astype(np.float32) * np.float32(HEADING_STEP_KPH))
 
 
 def pass_speeds(rb: Rebuilt, cells=None) -> np.ndarray:

@@ -153,9 +153,9 @@ def _computed_run(run_dir: Path, m: dict, path: Path) -> SpeedRaster:
         raise InputError(f"cannot be opened as a raster: is it damaged or incomplete? ({exc}); re-run the map",
                          path=go, layer="go_nogo") from None
     _check_tag(tag, m, go, "go_nogo")
-    return SpeedRaster(path, m["run_id"], Grid(crs, transform, width, height), NODATA,
-                       _metres_per_unit(crs, go, "go_nogo"), HEADING_STEP_KPH, 0.0, float(HEADING_NODATA),
-                       ComputedSpeeds(run_dir, m))
+    grid = Grid(crs, transform, width, height)
+    return SpeedRaster(path, m["run_id"], grid, NODATA, _metres_per_unit(crs, go, "go_nogo"), HEADING_STEP_KPH, 0.0,
+                       float(HEADING_NODATA), ComputedSpeeds(run_dir, m, grid))
 
 
 class ComputedSpeeds:
@@ -164,45 +164,42 @@ class ComputedSpeeds:
     them (:class:`~ngnrmm_map.routes.search.SpeedCodes`), so that loading them for a search
     needs no second copy (:meth:`take`)."""
 
-    def __init__(self, run_dir: Path, manifest: dict):
-        self.run_dir, self.manifest = run_dir, manifest
+    def __init__(self, run_dir: Path, manifest: dict, grid: Grid):
+        self.run_dir, self.manifest, self.grid = run_dir, manifest, grid
         self._codes: np.ndarray | None = None
-        self.dtypes = ("uint16",) * N_HEADINGS
 
-    def codes(self, grid: Grid) -> np.ndarray:
+    def codes(self) -> np.ndarray:
         if self._codes is None:
-            self._codes = heading_codes(self.run_dir, self.manifest, grid)
+            from .risk import rebuild
+
+            log.info("%s: the run has no %s; computing its speeds by heading from its inputs (%d x %d cells)",
+                     self.run_dir, SPEED_FILE, self.grid.width, self.grid.height)
+            self._codes = heading_codes(rebuild(self.run_dir, self.manifest, self.grid, samples=False), self.grid)
         return self._codes
 
-    def take(self, grid: Grid) -> np.ndarray:
+    def take(self) -> np.ndarray:
         """The codes, handed over: this object forgets them (read again, they are computed again)."""
-        codes = self.codes(grid)
+        codes = self.codes()
         self._codes = None
         return codes
 
 
-def heading_codes(run_dir: Path, manifest: dict, grid: Grid) -> np.ndarray:
-    """The speeds by heading of the run of ``run_dir`` as ``speed_by_heading_kph.tif`` stores them:
-    uint16 whole steps of 0.01 km/h, nodata 65535 (``io.writers.cast_for`` of the run's own
-    output), cell-major (H, W, 8), from the run rebuilt from its folder (``routes.risk.rebuild``),
-    chunk by chunk."""
+def heading_codes(rb, grid: Grid) -> np.ndarray:
+    """The speeds by heading of a rebuilt run (``routes.risk.rebuild``) on ``grid`` as
+    ``speed_by_heading_kph.tif`` stores them: uint16 whole steps of 0.01 km/h, nodata 65535
+    (``io.outputs.heading_cast``), cell-major (H, W, 8), chunk by chunk."""
     import time
 
     import dask
     import dask.array as da
 
-    from ..io.outputs import BY_HEADING, OUTPUTS
-    from ..io.writers import cast_for
-    from .risk import SPEED_ROWS, rebuild
+    from ..io.outputs import heading_cast
+    from .risk import SPEED_ROWS
 
     t0 = time.perf_counter()
-    spec = next(o for o in OUTPUTS if o.name == BY_HEADING)
-    rb = rebuild(run_dir, manifest, grid, samples=False)
     stack = rb.build(SPEED_ROWS).stack
-    log.info("%s: the run has no %s; computing its speeds by heading from its inputs (%d x %d cells)",
-             run_dir, SPEED_FILE, grid.width, grid.height)
-    out = np.empty((grid.height, grid.width, N_HEADINGS), np.dtype(spec.dtype))
-    cast = cast_for(spec)
+    cast = heading_cast()
+    out = np.empty((grid.height, grid.width, N_HEADINGS), np.uint16)
 
     class Sink:
         shape, ndim, dtype = (N_HEADINGS, grid.height, grid.width), 3, out.dtype
@@ -226,7 +223,7 @@ def _stored(run: SpeedRaster, codes: np.ndarray | None = None):
     """What the stored values are read from: the raster (rasterio dataset) or the computed codes
     (``codes``: those, taken from :attr:`SpeedRaster.computed`)."""
     if run.computed is not None:
-        yield _CodesReader(run.computed.codes(run.grid) if codes is None else codes)
+        yield _CodesReader(run.computed.codes() if codes is None else codes)
         return
     with rasterio.open(run.path) as ds:
         yield ds
@@ -322,7 +319,7 @@ def load_speed_codes(run: SpeedRaster) -> SpeedCodes | np.ndarray:
     bad, go = _bad_speeds(kph, run), table > 0.0
     H, W = run.grid.height, run.grid.width
     # computed codes are cell-major already: each block is read out and written back in place
-    codes = run.computed.take(run.grid) if run.computed is not None else np.empty((H, W, N_HEADINGS), np.uint16)
+    codes = run.computed.take() if run.computed is not None else np.empty((H, W, N_HEADINGS), np.uint16)
     with _stored(run, codes) as ds:
         for r0 in range(0, H, _READ_ROWS):
             raw = _read_stored(ds, run, Window(0, r0, W, min(_READ_ROWS, H - r0)))
