@@ -3,8 +3,9 @@
 Each class (``tests/synth_measurements.py: CLASSES``) is a hidden truth, the conditions it is
 measured under (160 rows in groups of 4, 3 % sinkage noise, grouped 5-fold) and the answer
 validate should give. Every (class, seed) is judged right, honest (none, unexplained,
-ambiguous, or calibration where the truth also has a mean offset) or wrong (a named mechanism
-that is not the truth's, or any named cause on a control). Prints a Markdown table.
+ambiguous, or calibration where the truth also has a mean offset), a false alarm (unexplained on
+a noise-only control) or wrong (a named mechanism that is not the truth's, or a mechanism or
+calibration named on a control). Prints a Markdown table.
 
     python scripts/validation_hit_rates.py --seeds 12 --jobs 2 [--first-seed 0] [--classes a,b] [--json out/hit_rates.json]
 """
@@ -45,11 +46,11 @@ def one(args):
 
 
 def table(rows, n_seeds):
-    lines = ["| class | truth | right answer | right | honest | wrong | outcomes |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| class | truth | right answer | right | honest | false alarm | wrong | outcomes |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, (kw, effect, mag, (cause, cov)) in CLASSES.items():
         mine = [r for r in rows if r["class"] == name]
-        count = {v: sum(r["verdict"] == v for r in mine) for v in ("right", "honest", "wrong")}
+        count = {v: sum(r["verdict"] == v for r in mine) for v in ("right", "honest", "false alarm", "wrong")}
         outcomes = {}
         for r in mine:
             key = r["cause"] + (f" ({'/'.join(r['covariates'])})" if r["covariates"] else
@@ -59,7 +60,7 @@ def table(rows, n_seeds):
         cause = " and ".join(cause) if isinstance(cause, tuple) else cause
         lines.append(f"| {name}{' *' if name in NO_MECHANISM else ''} | {effect} ({cond}) | {cause}"
                      f"{f' ({cov})' if cov else ''} | {count['right']}/{len(mine)} | {count['honest']} | "
-                     f"{count['wrong']} | {'; '.join(f'{k}: {v}' for k, v in sorted(outcomes.items()))} |")
+                     f"{count['false alarm']} | {count['wrong']} | {'; '.join(f'{k}: {v}' for k, v in sorted(outcomes.items()))} |")
     return "\n".join(lines)
 
 

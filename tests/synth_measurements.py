@@ -192,10 +192,13 @@ CLASSES = {
     "two_effects": ({}, "passes+steep", 1.0, (("multi_pass", "slope_degradation"), None)),
     "one_soil": ({}, "passes", 1.0, ("multi_pass", "pass_number")),
     "control_outliers": ({}, "none", 1.0, (("none", "unexplained"), None)),
+    # noise only, in the designs of the small effects (their false-positive rate)
+    "control_small": ({"group": 4}, "none", 1.0, ("none", None)),
+    "control_sweeps": ({"group": 6, "sweep": "slip"}, "none", 1.0, ("none", None)),
 }
 #: classes whose truth is no catalogued mechanism: naming one is a wrong cause
 NO_MECHANISM = ("control", "control_confounded", "global_bias", "outside_tire_pressure", "outside_temperature",
-                "control_outliers")
+                "control_outliers", "control_small", "control_sweeps")
 #: the classes of small effects: rows, noise sd of the effect at its covariate's extreme, the soil class
 #: the effect is confined to, gross outliers, validate steps. Their noise is declared (``_sd`` columns).
 SMALL_EFFECTS = {
@@ -205,6 +208,8 @@ SMALL_EFFECTS = {
     "two_effects": {"n": 160, "sds": 2.0, "steps": 2},
     "one_soil": {"n": 160, "sds": 2.0, "only_uscs": "CL"},
     "control_outliers": {"n": 160, "outliers": 4},
+    "control_small": {"n": 48},
+    "control_sweeps": {"n": 60},
 }
 
 
@@ -236,10 +241,12 @@ def make_class(name, seed, db, n=160, noise=0.75):
 
 
 def judge(name, finding, steps=None) -> str:
-    """'right', 'wrong' or 'honest'.
+    """'right', 'wrong', 'false alarm' or 'honest'.
 
-    Wrong: a named mechanism that is not the truth's, or any named cause on a control (noise
-    only; for ``control_outliers`` a mechanism or a calibration). Honest: ``none``,
+    Wrong: a named mechanism that is not the truth's, or a mechanism or calibration named on a
+    control (noise only; for ``control_outliers`` also ``none`` is not wrong). False alarm:
+    ``unexplained`` on a noise-only control: no cause named, but structure or misfit claimed where
+    there is only noise (each test's level, 0.05, is its designed rate). Honest: ``none``,
     ``unexplained``, ``ambiguous``, the right mechanism on another of its covariates, or
     ``calibration`` where the truth has a mean offset besides its structure (every truth but the
     controls'). A class whose right answer is several mechanisms (two effects at once) is right
@@ -258,7 +265,7 @@ def judge(name, finding, steps=None) -> str:
     if got == cause and (covariate is None or finding.get("covariate") == covariate):
         return "right"
     if name.startswith("control"):
-        return "wrong"
+        return "false alarm" if got == "unexplained" else "wrong"
     if got in ("none", "unexplained", "ambiguous", "calibration") or got == cause:
         return "honest"
     return "wrong"

@@ -149,3 +149,15 @@ def test_two_effects_are_both_named_across_steps(seed):
     steps = [r["finding"] for r in rs]
     assert judge("two_effects", steps[0], steps) == "right", steps
     assert {s["covariate"] for s in steps} == {"pass_number", "slope_pct"}
+
+
+def test_verdicts_on_controls():
+    """On a noise-only control, `none` is right, `unexplained` a false alarm (no cause named, but
+    structure claimed: each test's level is its rate), a mechanism or a calibration wrong; on the
+    control with outliers `unexplained` is right."""
+    assert judge("control_small", {"cause": "none"}) == "right"
+    assert judge("control_small", {"cause": "unexplained", "covariate": "load_N"}) == "false alarm"
+    assert judge("control_sweeps", {"cause": "multi_pass", "covariate": "pass_number"}) == "wrong"
+    assert judge("control", {"cause": "calibration", "covariate": None}) == "wrong"
+    assert judge("control_outliers", {"cause": "unexplained", "covariate": "slip"}) == "right"
+    assert judge("small_passes", {"cause": "unexplained", "covariate": "pass_number"}) == "honest"
