@@ -284,3 +284,39 @@ def test_a_table_beyond_the_cap_is_checked_whole_and_decided_on_whole_groups(mon
     assert result["n_rows"] == keep.sum()
     write_report(tmp_path, result, plot, "t")
     assert f"Decided on {keep.sum()} of the 160 rows read" in (tmp_path / "report.md").read_text()
+
+
+def test_the_soil_that_carries_a_misfit_by_hand():
+    """Soil A: 4 rows of chi-square 6 each (24 of 30, 80 %), B and C: 3 rows of 1 each: A's 6 per
+    row is 6x the others' 1, so A carries it; spread evenly, or a soil that holds most but not at
+    twice the others' rate per row, or one soil only: none does."""
+    from ngnrmm_map.validate.noise import concentrated_in
+
+    soils = np.array(["A"] * 4 + ["B"] * 3 + ["C"] * 3)
+    ok = np.ones(10, bool)
+    got = concentrated_in(np.array([6.0] * 4 + [1.0] * 6), ok, soils)
+    assert got == {"soil": "A", "chi2": 24.0, "rows": 4}
+    assert concentrated_in(np.ones(10), ok, soils) is None
+    # A holds 8 of 14 (57 %) but 2 per row against 1 per row: exactly twice, carries it; 1.9 per row does not
+    assert concentrated_in(np.array([2.0] * 4 + [1.0] * 6), ok, soils)["soil"] == "A"
+    assert concentrated_in(np.array([1.9] * 4 + [1.0] * 6), ok, soils) is None
+    assert concentrated_in(np.array([6.0] * 4 + [1.0] * 6), ok, np.array(["A"] * 10)) is None
+    assert concentrated_in(np.array([6.0] * 4 + [1.0] * 6), ok, None) is None
+
+
+def test_an_effect_in_one_soil_shows_where_the_misfit_is():
+    """The pass effect in the CL rows only (``one_soil``, seed 8): the baseline's sinkage misfit
+    is carried by CL, and the report says so; a noise-only control has no such soil."""
+    db = sm_db()
+    r, _ = validate_frame(sm.make_class("one_soil", 8, db), db=db, n_perm=99, n_boot=0, seed=8)
+    c = r["noise"]["sinkage_m"]["concentrated_in"]
+    assert r["noise"]["sinkage_m"]["exceeds"] and c["soil"] == "CL" and c["rows"] < 60, c
+    r0, _ = validate_frame(sm.make_class("control", 0, db), db=db, n_perm=99, n_boot=0, seed=0)
+    assert all(v["concentrated_in"] is None for v in r0["noise"].values()), r0["noise"]
+
+
+def sm_db():
+    from conftest import REPO
+    from ngnrmm_map.soil.database import SoilDatabase
+
+    return SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")

@@ -31,6 +31,7 @@ from ..ranges import MEASURED_BY_COLUMN
 from ..table_io import _at, _plural, _require, check_table, numeric_column
 from .diagnose import covariate_structure, make_folds
 from .noise import misfit, noise_model
+from .attribution import soil_ids
 from .decision import attribute
 from .scoring import ALPHA, MEASURED, MIN_ROWS, MIN_TRAIN_ROWS, Setup, derived_covariates, diagnostic_residual, metrics
 
@@ -175,7 +176,8 @@ def validate_frame(df: pd.DataFrame, db=None, vehicles_dir="configs/vehicles", o
                          f"(measured: {', '.join(quantities)})", path=source, layer="--noise")
     nz = noise_model(setup.df, measured, baseline, declared=noise, ids=ID_COLUMNS, source=source)
     setup.noise = nz
-    setup.misfit = misfit(measured, baseline, nz, {q: result["quantities"][q].get("r2") for q in nz}, ALPHA)
+    setup.misfit = misfit(measured, baseline, nz, {q: result["quantities"][q].get("r2") for q in nz}, ALPHA,
+                          soil_ids(setup.df))
     result["noise"] = setup.misfit
 
     nq = max(1, len([q for q in quantities if structure[q]]))

@@ -284,7 +284,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
     def misfit_note():
         # the calibrated model's held-out residuals against the noise
         r2 = {q: metrics(setup.measured[q], cal_held[q], q).get("r2") for q in setup.noise}
-        after = misfit(setup.measured, cal_held, setup.noise, r2, ALPHA)
+        after = misfit(setup.measured, cal_held, setup.noise, r2, ALPHA, fitter.soil)
         result["calibration"]["misfit_after"] = after
         if not any(v["exceeds"] for v in after.values()):
             return ""

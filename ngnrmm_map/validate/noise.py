@@ -136,11 +136,42 @@ def noise_model(df: pd.DataFrame, measured: dict, baseline: dict, declared: dict
     return out
 
 
-def misfit(measured: dict, predicted: dict, noise: dict, r2: dict, alpha: float) -> dict:
+#: a soil carries a quantity's misfit when it holds at least this share of the chi-square ...
+CONCENTRATED_SHARE = 0.5
+#: ... at least this many times the other soils' chi-square per row
+CONCENTRATED_RATIO = 2.0
+
+
+def concentrated_in(contrib: np.ndarray, ok: np.ndarray, soils) -> dict | None:
+    """The soil that carries a misfit: {soil, chi2, rows} of the soil holding at least
+    ``CONCENTRATED_SHARE`` of the chi-square ``contrib`` (per row, over the rows ``ok``) at
+    ``CONCENTRATED_RATIO`` times the other soils' chi-square per row; None when no soil does, or
+    with one soil (an effect confined to one soil class shows here before any term finds it)."""
+    if soils is None:
+        return None
+    lab = np.asarray(soils).astype(str)
+    uniq = sorted(set(lab[ok]))
+    if len(uniq) < 2:
+        return None
+    total = float(np.sum(contrib[ok]))
+    if total <= 0:
+        return None
+    best = max(uniq, key=lambda u: float(np.sum(contrib[ok & (lab == u)])))
+    mine, rest = ok & (lab == best), ok & (lab != best)
+    chi_b, chi_r = float(np.sum(contrib[mine])), float(np.sum(contrib[rest]))
+    if chi_b < CONCENTRATED_SHARE * total or chi_b / mine.sum() < CONCENTRATED_RATIO * chi_r / max(rest.sum(), 1):
+        return None
+    return {"soil": best.strip("|"), "chi2": chi_b, "rows": int(mine.sum())}
+
+
+def misfit(measured: dict, predicted: dict, noise: dict, r2: dict, alpha: float, soils=None) -> dict:
     """Chi-square of ``predicted`` against ``measured`` per quantity, on the ``noise`` model.
 
-    Returns {quantity: {chi2, dof, p_value, exceeds, source, description}}; ``exceeds`` as the
-    module says (Bonferroni over the quantities; R^2 < 0 where the noise is assumed).
+    Returns {quantity: {chi2, dof, p_value, exceeds, source, description, worst_rows,
+    worst_share, concentrated_in}}; ``exceeds`` as the module says (Bonferroni over the
+    quantities; R^2 < 0 where the noise is assumed); ``concentrated_in`` the soil (of the per-row
+    labels ``soils``, :func:`ngnrmm_map.validate.attribution.soil_ids`) that carries most of it
+    (:func:`concentrated_in`), or None.
     """
     out = {}
     nq = max(1, len(noise))
@@ -157,7 +188,7 @@ def misfit(measured: dict, predicted: dict, noise: dict, r2: dict, alpha: float)
         share = float(np.nansum(contrib[worst]) / s) if s > 0 else 0.0
         out[q] = {"chi2": s, "dof": dof, "p_value": pv, "exceeds": exceeds, "source": nz["source"],
                   "description": nz["description"], "worst_rows": [int(i) + 1 for i in worst if ok[i]],
-                  "worst_share": share}
+                  "worst_share": share, "concentrated_in": concentrated_in(np.nan_to_num(contrib), ok, soils)}
     return out
 
 
@@ -166,6 +197,8 @@ def misfit_text(mf: dict) -> str:
     parts = []
     for q, v in mf.items():
         if v["exceeds"]:
+            c = v.get("concentrated_in")
+            where = f"; most of it in soil {c['soil']}: chi2 {c['chi2']:.4g} on {c['rows']} rows" if c else ""
             parts.append(f"{q}: chi2 {v['chi2']:.4g} on {v['dof']} rows (p = {v['p_value']:.2g}; noise "
-                         f"{v['description']})")
+                         f"{v['description']}{where})")
     return "; ".join(parts)

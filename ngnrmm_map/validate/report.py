@@ -37,10 +37,13 @@ def write_report(folder: Path, result: dict, plot: dict, title: str = ""):
         lines += ["", "## Misfit against the measurement noise", "",
                   "Chi-square of the baseline's residuals against the noise (a quantity exceeds it at p < 0.05 "
                   "over the quantities, or, where the noise is only assumed, at R^2 < 0):", "",
-                  "| quantity | noise | chi-square | rows | p | exceeds |", "| --- | --- | --- | --- | --- | --- |"]
+                  "| quantity | noise | chi-square | rows | p | exceeds | most of it in |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
         for q, v in result["noise"].items():
+            c = v.get("concentrated_in")
+            where = f"soil {c['soil']} (chi-square {c['chi2']:.4g} on {c['rows']} rows)" if c else "-"
             lines.append(f"| {q} | {v['description']} | {v['chi2']:.4g} | {v['dof']} | {v['p_value']:.3g} | "
-                         f"{'yes' if v['exceeds'] else 'no'} |")
+                         f"{'yes' if v['exceeds'] else 'no'} | {where} |")
     f = result["finding"]
     cov = ", ".join(f["covariates"]) if f.get("covariates") else f["covariate"]
     lines += ["", "## Finding", "", f"**{f['cause']}** (covariate: {cov}). {f['summary']}", ""]
