@@ -302,6 +302,9 @@ def test_the_soil_that_carries_a_misfit_by_hand():
     assert concentrated_in(np.array([1.9] * 4 + [1.0] * 6), ok, soils) is None
     assert concentrated_in(np.array([6.0] * 4 + [1.0] * 6), ok, np.array(["A"] * 10)) is None
     assert concentrated_in(np.array([6.0] * 4 + [1.0] * 6), ok, None) is None
+    # an explicit parameter set (soil_ids joins its values with "|") is named without a table's "|"
+    sets = np.array(["|0.9|12.0"] * 4 + ["|0.7|25.0"] * 6)
+    assert concentrated_in(np.array([6.0] * 4 + [1.0] * 6), ok, sets)["soil"] == "0.9 / 12.0"
 
 
 def test_an_effect_in_one_soil_shows_where_the_misfit_is():

@@ -161,7 +161,8 @@ def concentrated_in(contrib: np.ndarray, ok: np.ndarray, soils) -> dict | None:
     chi_b, chi_r = float(np.sum(contrib[mine])), float(np.sum(contrib[rest]))
     if chi_b < CONCENTRATED_SHARE * total or chi_b / mine.sum() < CONCENTRATED_RATIO * chi_r / max(rest.sum(), 1):
         return None
-    return {"soil": best.strip("|"), "chi2": chi_b, "rows": int(mine.sum())}
+    # an explicit parameter set's label is its values joined by "|": written with " / " instead
+    return {"soil": best.strip("|").replace("|", " / "), "chi2": chi_b, "rows": int(mine.sum())}
 
 
 def misfit(measured: dict, predicted: dict, noise: dict, r2: dict, alpha: float, soils=None) -> dict:
