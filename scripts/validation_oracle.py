@@ -33,7 +33,7 @@ from scipy.stats import chi2, ncx2, norm
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
-from synth_measurements import CLASSES, SMALL_EFFECTS, make_class, truth_outputs  # noqa: E402
+from synth_measurements import CLASSES, effect_rows, make_class, truth_outputs  # noqa: E402
 
 QUANTITIES = ("sinkage_m", "drawbar_pull_N", "motion_resistance_coef")
 #: one-sided 0.05
@@ -51,10 +51,9 @@ def deviation(name: str, seed: int, db) -> dict:
     from ngnrmm_map.validate.scoring import Setup, derived_covariates
 
     _, effect, mag, _ = CLASSES[name]
-    extra = SMALL_EFFECTS[name]
     df = make_class(name, seed, db)
-    only = (df["uscs"] == extra["only_uscs"]).to_numpy() if "only_uscs" in extra else None
-    truth = {q: np.asarray(v, float) for q, v in truth_outputs(df, db, effect, mag, only).items() if q in QUANTITIES}
+    truth = {q: np.asarray(v, float) for q, v in truth_outputs(df, db, effect, mag, effect_rows(name, df)).items()
+             if q in QUANTITIES}
     groups = df["test_id"].astype(str).to_numpy()
     setup = Setup(df, db, REPO / "configs" / "vehicles", ModelOptions(), list(QUANTITIES), truth, groups, "truth")
     rows = np.ones(len(df), bool)

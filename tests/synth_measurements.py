@@ -218,6 +218,12 @@ def steps_of(name) -> int:
     return SMALL_EFFECTS.get(name, {}).get("steps", 1)
 
 
+def effect_rows(name, df):
+    """The rows of ``df`` a small-effect class's effect acts on (its soil class), None for all."""
+    extra = SMALL_EFFECTS.get(name, {})
+    return (df["uscs"] == extra["only_uscs"]).to_numpy() if "only_uscs" in extra else None
+
+
 def make_class(name, seed, db, n=160, noise=0.75):
     """The measurement table of one class for one seed (160 rows, 3 % sinkage noise; the classes
     of ``SMALL_EFFECTS`` as they say, with 4 gross outliers in ``control_outliers``: sinkage x 1.8
@@ -227,7 +233,7 @@ def make_class(name, seed, db, n=160, noise=0.75):
     if extra is None:
         return hidden_truth(conditions(n, seed, **kw), db, effect, magnitude=mag, noise=noise, seed=seed + 1000)
     df = conditions(extra["n"], seed, **kw)
-    only = (df["uscs"] == extra["only_uscs"]).to_numpy() if "only_uscs" in extra else None
+    only = effect_rows(name, df)
     if "sds" in extra:
         noise = noise_for_sd(df, db, effect, extra["sds"], only)
     out = hidden_truth(df, db, effect, magnitude=mag, noise=noise, seed=seed + 1000, sd_columns=True, only=only)

@@ -309,13 +309,14 @@ def test_the_soil_that_carries_a_misfit_by_hand():
 
 def test_an_effect_in_one_soil_shows_where_the_misfit_is():
     """The pass effect in the CL rows only (``one_soil``, seed 8): the baseline's sinkage misfit
-    is carried by CL, and the report says so; a noise-only control has no such soil."""
+    is carried by CL, and the finding's text says so; drawbar pull, within its noise, names no
+    soil."""
     db = sm_db()
     r, _ = validate_frame(sm.make_class("one_soil", 8, db), db=db, n_perm=99, n_boot=0, seed=8)
     c = r["noise"]["sinkage_m"]["concentrated_in"]
     assert r["noise"]["sinkage_m"]["exceeds"] and c["soil"] == "CL" and c["rows"] < 60, c
-    r0, _ = validate_frame(sm.make_class("control", 0, db), db=db, n_perm=99, n_boot=0, seed=0)
-    assert all(v["concentrated_in"] is None for v in r0["noise"].values()), r0["noise"]
+    assert not r["noise"]["drawbar_pull_N"]["exceeds"] and r["noise"]["drawbar_pull_N"]["concentrated_in"] is None
+    assert "most of it in soil CL" in r["finding"]["summary"], r["finding"]["summary"]
 
 
 def sm_db():

@@ -170,9 +170,10 @@ def misfit(measured: dict, predicted: dict, noise: dict, r2: dict, alpha: float,
 
     Returns {quantity: {chi2, dof, p_value, exceeds, source, description, worst_rows,
     worst_share, concentrated_in}}; ``exceeds`` as the module says (Bonferroni over the
-    quantities; R^2 < 0 where the noise is assumed); ``concentrated_in`` the soil (of the per-row
-    labels ``soils``, :func:`ngnrmm_map.validate.attribution.soil_ids`) that carries most of it
-    (:func:`concentrated_in`), or None.
+    quantities; R^2 < 0 where the noise is assumed); ``concentrated_in`` for a quantity that
+    exceeds the noise, the soil (of the per-row labels ``soils``,
+    :func:`ngnrmm_map.validate.attribution.soil_ids`) that carries most of its misfit
+    (:func:`concentrated_in`), else None.
     """
     out = {}
     nq = max(1, len(noise))
@@ -189,7 +190,8 @@ def misfit(measured: dict, predicted: dict, noise: dict, r2: dict, alpha: float,
         share = float(np.nansum(contrib[worst]) / s) if s > 0 else 0.0
         out[q] = {"chi2": s, "dof": dof, "p_value": pv, "exceeds": exceeds, "source": nz["source"],
                   "description": nz["description"], "worst_rows": [int(i) + 1 for i in worst if ok[i]],
-                  "worst_share": share, "concentrated_in": concentrated_in(np.nan_to_num(contrib), ok, soils)}
+                  "worst_share": share,
+                  "concentrated_in": concentrated_in(np.nan_to_num(contrib), ok, soils) if exceeds else None}
     return out
 
 
