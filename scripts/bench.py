@@ -27,7 +27,8 @@ figures (all, in this order, or those of ``--only``; ``make bench ONLY=startup,d
   their ratio ``ratio_route_computed`` and each one's peak RSS;
 * ``startup``: a default run of a 64 x 64 theatre from outside against the plain floor script
   writing three maps of it, warm, best of five interleaved: ``startup_s``, ``startup_ratio``;
-  ``help_s``;
+  the same floor after loading one cached numba kernel, and with dask.array too:
+  ``startup_numba_floor_ratio``, ``startup_design_floor_ratio``; ``help_s``;
 * ``kernel``: the per-cell work alone on in-memory arrays (a window of the same theatre), one
   thread, best of three: the pipeline's per-chunk model call, and the table tools' path;
 * ``samples``: the map pass of a wheeled and a tracked vehicle, the stochastic pass's marginal
@@ -210,16 +211,25 @@ def startup_times(workdir: Path, rounds: int = 5) -> dict:
     ``startup_s`` a default run of a 64 x 64 theatre (``default.yaml``: the four GeoTIFFs, styles,
     quicklook, STAC Item), ``startup_floor_s`` the plain floor script writing three maps of it
     (``scripts/plain_floor.py``: numpy and rasterio), ``startup_ratio`` the two's ratio;
-    ``startup_three_outputs_s`` the bench's three-output run (``bench.yaml``: no quicklook, no
-    speeds by heading) and ``help_s`` of ``ngnrmm-map --help``."""
+    ``startup_numba_floor_s`` the same floor after loading one cached numba kernel
+    (``plain_floor.py --numba``: what any numba-based run pays before its first cell) and
+    ``startup_numba_floor_ratio`` its ratio to the plain floor; ``startup_design_floor_s`` with
+    dask.array too (``--numba --dask``: the libraries of a dask-chunked, numba-compiled run, before
+    it reads a configuration) and ``startup_design_floor_ratio``; ``startup_three_outputs_s`` the
+    bench's three-output run (``bench.yaml``: no quicklook, no speeds by heading) and ``help_s`` of
+    ``ngnrmm-map --help``."""
     small = workdir / "theatre_64"
     generate(small, 64, block=64)
     cmds = {"startup_s": _run_cmd(write_config(small, 64, default=True), small / "run_default"),
             "startup_floor_s": _floor_cmd(small, small / "plain", "three"),
+            "startup_numba_floor_s": _floor_cmd(small, small / "plain_numba", "three") + ["--numba"],
+            "startup_design_floor_s": _floor_cmd(small, small / "plain_design", "three") + ["--numba", "--dask"],
             "startup_three_outputs_s": _run_cmd(write_config(small, 64), small / "run"),
             "help_s": [sys.executable, "-m", "ngnrmm_map.cli.main", "--help"]}
     out = {k: round(v, 3) for k, v in interleaved(cmds, rounds).items()}
     out["startup_ratio"] = round(out["startup_s"] / out["startup_floor_s"], 3)
+    out["startup_numba_floor_ratio"] = round(out["startup_numba_floor_s"] / out["startup_floor_s"], 3)
+    out["startup_design_floor_ratio"] = round(out["startup_design_floor_s"] / out["startup_floor_s"], 3)
     return out
 
 

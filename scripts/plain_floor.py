@@ -1,6 +1,6 @@
 """The plain floor of a run, as its own process: what a rasterio user would write for a theatre.
 
-    python scripts/plain_floor.py THEATRE OUT [--outputs three|default|by_heading] [--block 512]
+    python scripts/plain_floor.py THEATRE OUT [--outputs three|default|by_heading] [--block 512] [--numba] [--dask]
 
 Reads the six bench inputs of THEATRE (``dem.tif``, ``uscs.tif``, ``moisture_pct.tif``,
 ``dry_density_g_cm3.tif``, ``temperature_c.tif``, ``layer_depth_m.tif``) block by block and
@@ -18,6 +18,12 @@ The values are copies and thresholds of the inputs (no model); no overviews, sty
 STAC Item or manifest. It imports only numpy and rasterio, so its wall time from outside is also
 the floor of a small run's start-up. ``scripts/bench.py`` times it (groups ``default`` and
 ``startup``).
+
+``--numba`` first imports numba and calls one trivial kernel from numba's disk cache (compiled on
+the first call, loaded after it), as any numba-based tool must before its first cell: the floor
+of a start-up whose kernels are numba's (``startup_numba_floor_s``). ``--dask`` also imports
+dask.array and computes one small sum on dask's threads, as a run over dask-chunked arrays must:
+with ``--numba``, the floor of a start-up of this design (``startup_design_floor_s``).
 """
 
 from __future__ import annotations
@@ -52,13 +58,40 @@ def outputs(kind: str):
     return default + [("speed_by_heading_kph", "uint16", 65535, heading)]
 
 
+def numba_kernel_loaded() -> float:
+    """Import numba and call one cached trivial kernel (a sum); its result, so the call is not idle."""
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def total(a):
+        s = 0.0
+        for v in a:
+            s += v
+        return s
+
+    return total(np.ones(4))
+
+
+def dask_array_computed() -> float:
+    """Import dask.array and compute one small chunked sum on dask's threaded scheduler."""
+    import dask.array as da
+
+    return float(da.ones(4, chunks=2).sum().compute(scheduler="threads"))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("theatre")
     ap.add_argument("out")
     ap.add_argument("--outputs", choices=("three", "default", "by_heading"), default="three")
     ap.add_argument("--block", type=int, default=512, help="read window side [cells]")
+    ap.add_argument("--numba", action="store_true", help="first load one cached numba kernel")
+    ap.add_argument("--dask", action="store_true", help="first compute one small dask array")
     a = ap.parse_args(argv)
+    if a.numba and numba_kernel_loaded() != 4.0:
+        raise SystemExit("the numba kernel gave a wrong sum")
+    if a.dask and dask_array_computed() != 4.0:
+        raise SystemExit("the dask array gave a wrong sum")
     theatre, out = Path(a.theatre), Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     srcs = [rasterio.open(theatre / f"{n}.tif") for n in INPUTS]
