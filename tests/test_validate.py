@@ -110,8 +110,7 @@ def test_cli_validate_writes_json_report_and_model_config_used_by_run_and_predic
     j = json.loads(out_json.read_text())
     assert set(j) >= {"n_rows", "quantities", "finding", "extension", "gain", "model_config", "calibration",
                       "covariate_scan", "candidates"}
-    assert all(set(c) == {"name", "heldout_gain", "p_value", "p_groups", "p_within", "within_gain",
-                          "within_form"}
+    assert all(set(c) == {"name", "heldout_gain", "p_value", "p_groups", "p_within", "within_gain"}
                for c in j["covariate_scan"])
     assert set(j["noise"]) == {"sinkage_m", "drawbar_pull_N", "motion_resistance_coef"}
     assert j["noise"]["sinkage_m"]["source"] == "assumed"

@@ -44,7 +44,7 @@ def test_attribution_class(name, seed):
     cause, covariate = CLASSES[name][3]
     # every finding states its reasoning in the JSON: the calibration step and the covariate scan
     assert "calibration" in r and isinstance(r["covariate_scan"], list)
-    assert all(set(c) == {"name", "heldout_gain", "p_value", "p_groups", "p_within", "within_gain", "within_form"}
+    assert all(set(c) == {"name", "heldout_gain", "p_value", "p_groups", "p_within", "within_gain"}
                for c in r["covariate_scan"])
     # a soil's own parameters are never scanned as a cause (that is calibration)
     assert not any(c["name"].startswith("soil_") for c in r["covariate_scan"])
@@ -161,29 +161,3 @@ def test_verdicts_on_controls():
     assert judge("control", {"cause": "calibration", "covariate": None}) == "wrong"
     assert judge("control_outliers", {"cause": "unexplained", "covariate": "slip"}) == "right"
     assert judge("small_passes", {"cause": "unexplained", "covariate": "pass_number"}) == "honest"
-
-
-def test_soils_mix_inside_groups_by_hand():
-    """More than one soil in at least half of the groups of two or more rows (single-row groups
-    do not count); one soil per group, or no soils, is no mix."""
-    from ngnrmm_map.validate.decision import soils_mix
-
-    g = np.array(["a", "a", "b", "b", "c"])
-    assert soils_mix(np.array(["CL", "SM", "CL", "CL", "SM"]), g)        # a mixes, b does not: 1 of 2
-    assert not soils_mix(np.array(["CL", "CL", "SM", "SM", "CL"]), g)    # every group one soil
-    # a (CL, SM) mixes, b (CL, CL, CL) and c (ML, ML) do not: 1 of 3 groups
-    assert not soils_mix(np.array(["CL", "SM", "CL", "CL", "CL", "ML", "ML"]),
-                         np.array(["a", "a", "b", "b", "b", "c", "c"]))
-    assert not soils_mix(None, g) and not soils_mix(np.array(["CL", "SM", "CL", "CL", "SM"]), None)
-
-
-def test_an_effect_in_one_soil_is_found_by_its_per_soil_form():
-    """The pass effect in CL rows only (``one_soil``, seed 0; soils mix inside the groups of 4): the
-    common form of pass number explains 4.4 % of the within-group variance, under the 5 % that
-    counts, so without the per-soil form the scan names tire pressure; with it, pass number is
-    established by its per-soil form and multi_pass named."""
-    r, _ = validate_frame(make_class("one_soil", 0, DB), db=DB, n_perm=999, n_boot=0, seed=0)
-    scan = {c["name"]: c for c in r["covariate_scan"]}
-    assert scan["pass_number"]["within_form"] == "per soil", scan["pass_number"]
-    assert scan["pass_number"]["p_value"] < 0.05 and scan["pass_number"]["within_gain"] >= 0.05
-    assert judge("one_soil", r["finding"]) == "right", r["finding"]["summary"]

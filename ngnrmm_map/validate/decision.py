@@ -100,21 +100,6 @@ def split_by_soil(Z, soil):
     return np.concatenate([Z * (soil == s).astype(float)[None, :, None] for s in sorted(set(soil))], axis=-1)
 
 
-#: suffix of a covariate's per-soil form in the within-group family
-PER_SOIL = "@soil"
-
-
-def soils_mix(soil, groups) -> bool:
-    """True when soils mix inside the groups: more than one soil in at least half of the groups
-    of two or more rows (a per-soil form then has within-group variation of its own)."""
-    if soil is None or groups is None:
-        return False
-    per = pd.DataFrame({"g": np.asarray(groups).astype(str), "s": np.asarray(soil).astype(str)}).groupby("g")["s"]
-    sizes, kinds = per.size(), per.nunique()
-    multi = sizes >= 2
-    return bool(multi.any()) and float((kinds[multi] > 1).mean()) >= 0.5
-
-
 def flexible_directions(fields, x):
     """Directions of a covariate's flexible term: the stiffness and strength responses
     (quantities x rows x 2) times a piecewise-linear basis of x without its constant (the
@@ -187,8 +172,7 @@ def _mech_within(c) -> str:
 
 def _evidence(f) -> str:
     """The two tests of a scanned covariate, in words."""
-    per = " (a strength per soil)" if f.get("within_form") == "per soil" else ""
-    w = (f"within-group permutation p = {f['p_within']:.2g}{per}, chance-corrected within-group gain "
+    w = (f"within-group permutation p = {f['p_within']:.2g}, chance-corrected within-group gain "
          f"{_pct(f['within_gain'])}" if f.get("p_within") is not None else "constant within groups")
     return f"group sign-flip p = {f['p_groups']:.2g}; {w}"
 
@@ -237,21 +221,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
         nuisance = fields if not soils else np.concatenate(
             [fields * (fitter.soil == sl).astype(float)[None, :, None] for sl in soils], axis=-1)
         wtest = WithinTest(resid, nuisance, setup.groups, n_perm=n_draw, seed=seed + 4)
-        terms = {c: flexible_directions(fields, scan_cov[c]) for c in inside}
-        # where soils mix inside the groups, each covariate is also tested with a strength of its
-        # own in every soil (an effect confined to one soil is diluted in the common form); both
-        # forms are terms of the one min-P family
-        if len(soils) > 1 and soils_mix(fitter.soil, setup.groups):
-            terms.update({f"{c}{PER_SOIL}": split_by_soil(terms[c], fitter.soil) for c in inside})
-        fam = wtest.family(terms)
-        # a covariate's within-group result: its form of least family-wise p among those that
-        # explain at least MIN_WITHIN_GAIN of the within-group variance (of all its forms if none does)
-        within = {}
-        for c in inside:
-            forms = [dict(fam[name], form="per soil" if name != c else "common")
-                     for name in (c, f"{c}{PER_SOIL}") if name in fam]
-            within[c] = min([w for w in forms if w["within_gain"] >= MIN_WITHIN_GAIN] or forms,
-                            key=lambda w: (w["p_value"], -w["within_gain"]))
+        within = wtest.family({c: flexible_directions(fields, scan_cov[c]) for c in inside})
     adj_g, adj_w = holm_two({c: float(p) for c, p in zip(names, pvals)},
                             {c: w["p_value"] for c, w in within.items()})
     for c, p in zip(names, pvals):
@@ -259,7 +229,6 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
         w: dict = within.get(c) or {}
         flex[c]["p_within"] = w.get("p_value")
         flex[c]["within_gain"] = w.get("within_gain")
-        flex[c]["within_form"] = w.get("form")
         flex[c]["p"] = float(min(adj_g[c], adj_w.get(c, 1.0)))
         by_groups = adj_g[c] < ALPHA and flex[c]["gain"] >= MIN_GAIN
         by_within = bool(w) and adj_w[c] < ALPHA and w["within_gain"] >= MIN_WITHIN_GAIN
@@ -267,7 +236,7 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
         flex[c]["by"] = [t for t, ok in (("groups", by_groups), ("within", by_within)) if ok]
     result["covariate_scan"] = sorted(({"name": c, "heldout_gain": flex[c]["gain"], "p_value": flex[c]["p"],
                                         "p_groups": flex[c]["p_groups"], "p_within": flex[c]["p_within"],
-                                        "within_gain": flex[c]["within_gain"], "within_form": flex[c]["within_form"]}
+                                        "within_gain": flex[c]["within_gain"]}
                                        for c in names), key=lambda d: -d["heldout_gain"])
     result["scan_tests"] = ("group sign-flip and within-group permutation, Holm over the two families"
                             if within else "group sign-flip")

@@ -81,8 +81,7 @@ def write_report(folder: Path, result: dict, plot: dict, title: str = ""):
         for c in result["covariate_scan"]:
             wg, pw = c.get("within_gain"), c.get("p_within")
             lines.append(f"| {c['name']} | {100 * c['heldout_gain']:.1f}% | {c.get('p_groups', c['p_value']):.3g} | "
-                         f"{'-' if wg is None else f'{100 * wg:.1f}%'} | {'-' if pw is None else f'{pw:.3g}'}"
-                         f"{' (per soil)' if c.get('within_form') == 'per soil' else ''} | "
+                         f"{'-' if wg is None else f'{100 * wg:.1f}%'} | {'-' if pw is None else f'{pw:.3g}'} | "
                          f"{c['p_value']:.3g} |")
         lines.append("")
     if result.get("candidates"):
