@@ -24,6 +24,14 @@ from ngnrmm_map.validate.within import WithinTest, within_perm
 import synth_measurements as sm
 
 
+def sm_db():
+    """The soil database the synthetic measurement sets are made with (configs/st_database.csv)."""
+    from conftest import REPO
+    from ngnrmm_map.soil.database import SoilDatabase
+
+    return SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
+
+
 def test_chi_square_by_hand():
     m = {"sinkage_m": np.array([0.010, 0.020, 0.030])}
     p = {"sinkage_m": np.array([0.011, 0.020, 0.027])}
@@ -128,10 +136,7 @@ def test_five_slip_sweeps_never_say_none(seed):
 def test_misfit_without_structure_is_unexplained():
     """Noise three times the declared one and no effect: the residuals exceed the noise, so the
     answer is unexplained with the leading covariate and its p, not 'the model stands'."""
-    from conftest import REPO
-    from ngnrmm_map.soil.database import SoilDatabase
-
-    db = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
+    db = sm_db()
     df = sm.hidden_truth(sm.conditions(80, 4), db, "none", noise=1.5, seed=9, sd_columns=True)
     for q in ("sinkage_m", "drawbar_pull_N", "motion_resistance_coef"):
         df[q + "_sd"] = df[q + "_sd"] / 3
@@ -212,12 +217,10 @@ def test_design_for_two_rivals_varies_each_at_a_fixed_other():
     """An ambiguous finding between slip and pass number (a proxy of it, r about 0.97): the design
     sweeps each at a fixed value of the other, in groups of their own; a table simulated under the
     rival does not make the covariate significant (false positives <= 5 %)."""
-    from conftest import REPO
-    from ngnrmm_map.soil.database import SoilDatabase
     from ngnrmm_map.validate.attribution import Fitter
     from ngnrmm_map.validate.design import propose
 
-    db = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
+    db = sm_db()
     c = sm.conditions(160, 0, proxy="passes_follow_slip", proxy_noise=0.1)
     assert np.corrcoef(c["slip"], c["pass_number"])[0, 1] > 0.95
     df = sm.hidden_truth(c, db, "slip_stiffness", noise=0.75, seed=7)
@@ -317,10 +320,3 @@ def test_an_effect_in_one_soil_shows_where_the_misfit_is():
     assert r["noise"]["sinkage_m"]["exceeds"] and c["soil"] == "CL" and c["rows"] < 60, c
     assert not r["noise"]["drawbar_pull_N"]["exceeds"] and r["noise"]["drawbar_pull_N"]["concentrated_in"] is None
     assert "most of it in soil CL" in r["finding"]["summary"], r["finding"]["summary"]
-
-
-def sm_db():
-    from conftest import REPO
-    from ngnrmm_map.soil.database import SoilDatabase
-
-    return SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
