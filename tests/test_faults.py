@@ -560,6 +560,21 @@ def test_a_mount_point_inside_the_output_folder_is_refused(base, tmp_path):
 
 
 # --------------------------------------------------------------------------- signals
+def _popen_with_default_sigint(*args, **kwargs):
+    """``subprocess.Popen`` whose child starts with SIGINT at its default, as a command started
+    from a terminal does.
+
+    A process started in the background by a non-interactive shell (``make test &``, a CI runner)
+    ignores SIGINT, and a child inherits an ignored signal across exec, so Python would not turn
+    SIGINT into KeyboardInterrupt there. A handled signal is reset to its default by exec, so the
+    parent handles SIGINT for the moment of the spawn."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return subprocess.Popen(*args, **kwargs)
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 @pytest.mark.parametrize("scheduler", ["threads", "local:2"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL], ids=["INT", "TERM", "KILL"])
 def test_a_signalled_run_leaves_no_process_behind(prev, tmp_path, sig, scheduler):
@@ -571,11 +586,11 @@ def test_a_signalled_run_leaves_no_process_behind(prev, tmp_path, sig, scheduler
 
     cfg, f, old = prev
     ready, go = tmp_path / "ready", tmp_path / "go"
-    proc = subprocess.Popen([sys.executable, str(DRIVER), "main-pause-at", "staged", "--", "run", str(cfg), "--out",
-                             str(f), "--overwrite", "--quiet", "--scheduler", scheduler],
-                            env={**os.environ, "FAULT_READY": str(ready), "FAULT_GO": str(go)},
-                            cwd=Path(__file__).parent, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+    proc = _popen_with_default_sigint(
+        [sys.executable, str(DRIVER), "main-pause-at", "staged", "--", "run", str(cfg), "--out", str(f),
+         "--overwrite", "--quiet", "--scheduler", scheduler],
+        env={**os.environ, "FAULT_READY": str(ready), "FAULT_GO": str(go)}, cwd=Path(__file__).parent,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         t0 = time.time()
         while not ready.exists() and time.time() - t0 < 120 and proc.poll() is None:
