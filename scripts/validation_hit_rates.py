@@ -7,7 +7,11 @@ ambiguous, or calibration where the truth also has a mean offset), a false alarm
 a noise-only control) or wrong (a named mechanism that is not the truth's, or a mechanism or
 calibration named on a control). Prints a Markdown table.
 
-    python scripts/validation_hit_rates.py --seeds 12 --jobs 2 [--first-seed 0] [--classes a,b] [--json out/hit_rates.json]
+    python scripts/validation_hit_rates.py --seeds 12 --jobs 2 [--first-seed 0] [--classes a,b] [--sds 3]
+        [--json out/hit_rates.json]
+
+``--sds`` sets the effect of the small-effect classes (``SMALL_EFFECTS``) in noise sd at the
+covariate's extreme (their own: 2), for a power curve.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from synth_measurements import CLASSES, NO_MECHANISM, judge, make_class, steps_o
 
 
 def one(args):
-    name, seed, args_perm = args
+    name, seed, args_perm, sds = args
     from ngnrmm_map.soil.database import SoilDatabase
     from ngnrmm_map.validate import validate_steps
 
@@ -33,7 +37,7 @@ def one(args):
 
     db = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
     try:
-        rs, _ = validate_steps(make_class(name, seed, db), steps_of(name), db=db, n_perm=args_perm, n_boot=0,
+        rs, _ = validate_steps(make_class(name, seed, db, sds=sds), steps_of(name), db=db, n_perm=args_perm, n_boot=0,
                                seed=seed)
     except InputError as e:     # validate refuses the table (a value outside its physical range): no cause named
         return {"class": name, "seed": seed, "cause": "table refused", "covariate": None, "covariates": None,
@@ -72,13 +76,15 @@ def main(argv=None):
     ap.add_argument("--classes", default="", help="comma-separated subset")
     ap.add_argument("--permutations", type=int, default=None,
                     help="resamples of each test (default: validate's own, ngnrmm_map.validate.core.N_PERM)")
+    ap.add_argument("--sds", type=float, default=None,
+                    help="effect of the small-effect classes in noise sd at the covariate's extreme (default: theirs)")
     ap.add_argument("--json")
     a = ap.parse_args(argv)
     from ngnrmm_map.validate.core import N_PERM
 
     n_perm = a.permutations or N_PERM
     names = [c for c in a.classes.split(",") if c] or list(CLASSES)
-    work = [(n, s, n_perm) for n in names for s in range(a.first_seed, a.first_seed + a.seeds)]
+    work = [(n, s, n_perm, a.sds) for n in names for s in range(a.first_seed, a.first_seed + a.seeds)]
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(one, work))
     print(table(rows, a.seeds))

@@ -13,9 +13,11 @@ see). A test that knew the direction of that deviation (one degree of freedom, o
 direction can do better. A scan that must find it among validate's candidates does worse: with
 the deviation lying wholly in one covariate's four within-group directions (stiffness and
 strength, a line and a bend), found at 0.05 / 2 (Holm's first step) / 10 (about ten covariates,
-Bonferroni), the rate is P(chi2_4(lambda_within) > its critical value), the second bound. Prints a
-Markdown table: per class, the range of lambda and lambda_within and the mean of both bounds
-over the seeds.
+Bonferroni), the rate is P(chi2_4(lambda_within) > its critical value), the second bound. The
+third is the best any scan at that level can do: each covariate's term a single direction, the
+deviation's own (so it knows the effect's form), one-sided: Phi(sqrt(lambda_within) - z), z the
+normal quantile of 1 - 0.05 / 2 / 10. Prints a Markdown table: per class, the range of lambda and
+lambda_within and the mean of the three bounds over the seeds.
 
     python scripts/validation_oracle.py --seeds 24 [--classes small_passes,small_wet]
 """
@@ -80,8 +82,8 @@ def main(argv=None) -> int:
 
     db = SoilDatabase.from_csv(REPO / "configs" / "st_database.csv")
     print("| class | lambda (min-max) | lambda within groups (min-max) | bound: a test knowing the direction | "
-          "bound: a scan of ten covariates |")
-    print("| --- | --- | --- | --- | --- |")
+          "bound: a scan of ten covariates | bound: a scan of ten covariates, each knowing the effect's form |")
+    print("| --- | --- | --- | --- | --- | --- |")
     crit = float(chi2.ppf(1 - SCAN_LEVEL, SCAN_DF))
     for name in [c for c in a.classes.split(",") if c]:
         d = [deviation(name, s, db) for s in range(a.seeds)]
@@ -89,7 +91,9 @@ def main(argv=None) -> int:
         lw = np.array([x["lambda_within"] for x in d])
         bound = float(np.mean(norm.cdf(np.sqrt(lam) - Z95)))
         scan = float(np.mean(ncx2.sf(crit, SCAN_DF, lw)))
-        print(f"| {name} | {lam.min():.3g}-{lam.max():.3g} | {lw.min():.3g}-{lw.max():.3g} | {bound:.2f} | {scan:.2f} |")
+        known = float(np.mean(norm.cdf(np.sqrt(lw) - norm.ppf(1 - SCAN_LEVEL))))
+        print(f"| {name} | {lam.min():.3g}-{lam.max():.3g} | {lw.min():.3g}-{lw.max():.3g} | {bound:.2f} | {scan:.2f} "
+              f"| {known:.2f} |")
     return 0
 
 

@@ -224,10 +224,11 @@ def effect_rows(name, df):
     return (df["uscs"] == extra["only_uscs"]).to_numpy() if "only_uscs" in extra else None
 
 
-def make_class(name, seed, db, n=160, noise=0.75):
+def make_class(name, seed, db, n=160, noise=0.75, sds=None):
     """The measurement table of one class for one seed (160 rows, 3 % sinkage noise; the classes
     of ``SMALL_EFFECTS`` as they say, with 4 gross outliers in ``control_outliers``: sinkage x 1.8
-    and drawbar pull off by 30 % of the load)."""
+    and drawbar pull off by 30 % of the load). ``sds``: the effect of a small-effect class in noise
+    sd at its covariate's extreme, instead of the class's own (a power curve)."""
     kw, effect, mag, _ = CLASSES[name]
     extra = SMALL_EFFECTS.get(name)
     if extra is None:
@@ -235,7 +236,7 @@ def make_class(name, seed, db, n=160, noise=0.75):
     df = conditions(extra["n"], seed, **kw)
     only = effect_rows(name, df)
     if "sds" in extra:
-        noise = noise_for_sd(df, db, effect, extra["sds"], only)
+        noise = noise_for_sd(df, db, effect, extra["sds"] if sds is None else sds, only)
     out = hidden_truth(df, db, effect, magnitude=mag, noise=noise, seed=seed + 1000, sd_columns=True, only=only)
     k = extra.get("outliers", 0)
     if k:
