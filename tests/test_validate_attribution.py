@@ -65,6 +65,20 @@ def test_attribution_class(name, seed):
         assert "follow " + covariate in f["summary"]
 
 
+@pytest.mark.parametrize("seed", [0, 8])
+def test_an_effect_in_one_soil_is_not_read_as_moisture_weakening(seed):
+    """The pass effect in the CL rows only, at 8 noise sd: CL's moisture range is not SM's and SC's,
+    so inside groups that mix soils a term on moisture content stands in for the soil, and it won
+    the scan at these seeds. The table has a dry density, so moisture_weakening is driven by
+    saturation only: no moisture-content form competes, and no wrong mechanism is named."""
+    df = make_class("one_soil", seed, DB, sds=8)
+    r, _ = validate_frame(df, db=DB, n_perm=199, n_boot=0, seed=seed)
+    assert "dry_density_g_cm3" in df.columns
+    assert not [c for c in r["candidates"] if c["name"] == "moisture_weakening" and c["covariate"] == "moisture_pct"]
+    assert any(c["name"] == "moisture_weakening" and c["covariate"] == "saturation" for c in r["candidates"])
+    assert judge("one_soil", r["finding"]) != "wrong", r["finding"]
+
+
 def test_proxy_almost_the_covariate_never_takes_the_cause():
     """Truth on slip, pass number a rounded, noisy copy of it (r about 0.97): never multi_pass."""
     for seed in (0, 4):

@@ -59,6 +59,9 @@ class Mechanism:
     #: values of parameters a model config leaves out (default: the value with no effect, see
     #: :data:`NEUTRAL`); NaN marks an optional parameter that selects a form when given
     defaults: dict = field(default_factory=dict)
+    #: alternative covariates that stand in for the term's own only where the data lack it
+    #: (moisture content for saturation, in a table without dry density)
+    fallback: tuple[str, ...] = ()
 
     def default(self, parameter: str) -> float:
         """The value of ``parameter`` when a model config does not give it."""
@@ -107,7 +110,7 @@ CATALOGUE: dict[str, Mechanism] = {m.name: m for m in (
               "w_t [%] by loss (w - w_t)/w_t, floored at 1 - loss",
               alternatives={"moisture_pct": (("loss", "threshold_pct"), ((0.0, 0.99), (1.0, 80.0)), (0.5, 20.0))},
               own_parameters=("loss", "threshold"), units=("1", "1", "%"),
-              defaults={"threshold": 0.7, "threshold_pct": float("nan")}),
+              defaults={"threshold": 0.7, "threshold_pct": float("nan")}, fallback=("moisture_pct",)),
     Mechanism("slope_degradation", "slope_pct", TRACTION_QUANTITIES, ("loss",), ((-1.0, 0.99),), (0.3,),
               "McCullough et al. (seed): predictions degrade above ~20 % slope",
               "tan(phi) and c fall by loss * (G - 0.2)/0.8 above 20 % grade G (floor at zero)", units=("1",)),

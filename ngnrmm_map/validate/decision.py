@@ -254,6 +254,11 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
         for c in mech.covariates:
             if c not in cov or not np.nanstd(cov[c]) > 0:
                 continue
+            # a stand-in covariate only where the term's own is missing: with a dry density the
+            # moisture content is no reading of saturation but a soil's, and a structure confined
+            # to one soil class (whose moisture range is not the others') would pass for weakening
+            if c in mech.fallback and mech.covariate in cov and np.nanstd(cov[mech.covariate]) > 0:
+                continue
             term = Term(mech.name, mech=mech, form_covariate=c)
             held = fitter.heldout(term, folds, k)
             sse = fitter.group_sse(held, units)
