@@ -669,19 +669,41 @@ class Bench:
     floor, measures it when no group before it has)."""
 
     def __init__(self, a):
-        from ngnrmm_map.config import load_run
-
         self.a = a
         self.workdir = Path(a.workdir)
-        self.work = self.workdir / f"theatre_{a.size}"
         self.res: dict = {}
         self.keep: dict = {}
-        t = time.perf_counter()
-        generate(self.work, a.size)
-        self.res.update(cells=a.size * a.size, size=a.size, chunks=a.chunks, threads=a.threads,
-                        generate_s=round(time.perf_counter() - t, 2))
-        self.run = load_run(write_config(self.work, a.chunks))
-        self.run_heading = load_run(write_config(self.work, a.chunks, by_heading=True))
+        self._work: Path | None = None
+        self._runs: tuple = ()
+
+    @property
+    def work(self) -> Path:
+        """The SIZE x SIZE theatre's folder, generated when a group first needs it (``startup``
+        does not: its theatre is 64 x 64)."""
+        if self._work is None:
+            from ngnrmm_map.config import load_run
+
+            work = self.workdir / f"theatre_{self.a.size}"
+            t = time.perf_counter()
+            generate(work, self.a.size)
+            self.res.update(cells=self.a.size * self.a.size, size=self.a.size, chunks=self.a.chunks,
+                            threads=self.a.threads, generate_s=round(time.perf_counter() - t, 2))
+            self._runs = (load_run(write_config(work, self.a.chunks)),
+                          load_run(write_config(work, self.a.chunks, by_heading=True)))
+            self._work = work
+        return self._work
+
+    @property
+    def run(self):
+        """The default run's configuration on :attr:`work`."""
+        _ = self.work
+        return self._runs[0]
+
+    @property
+    def run_heading(self):
+        """The by-heading run's configuration on :attr:`work`."""
+        _ = self.work
+        return self._runs[1]
 
     def threads(self):
         import dask
@@ -871,9 +893,9 @@ def main(argv=None):
     print(f"{'measure':34s} value")
     for k, v in res.items():
         print(f"{k:34s} {v}")
-    if not a.keep:
+    if not a.keep and b._work is not None:
         for d in ("io", "run", "run_heading", "run_factors", "run_default", "plain", "plain_default", "assimilated"):
-            shutil.rmtree(b.work / d, ignore_errors=True)
+            shutil.rmtree(b._work / d, ignore_errors=True)
     print(json.dumps(res))
 
 
