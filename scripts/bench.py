@@ -50,6 +50,7 @@ Times come from one process on one machine; compare ratios, not absolute seconds
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import shutil
@@ -673,37 +674,35 @@ class Bench:
         self.workdir = Path(a.workdir)
         self.res: dict = {}
         self.keep: dict = {}
-        self._work: Path | None = None
-        self._runs: tuple = ()
+
+    @functools.cached_property
+    def _theatre(self) -> tuple:
+        """(folder, default run, by-heading run) of the SIZE x SIZE theatre, generated when a group
+        first needs it (``startup`` does not: its theatre is 64 x 64)."""
+        from ngnrmm_map.config import load_run
+
+        work = self.workdir / f"theatre_{self.a.size}"
+        t = time.perf_counter()
+        generate(work, self.a.size)
+        self.res.update(cells=self.a.size * self.a.size, size=self.a.size, chunks=self.a.chunks,
+                        threads=self.a.threads, generate_s=round(time.perf_counter() - t, 2))
+        return (work, load_run(write_config(work, self.a.chunks)),
+                load_run(write_config(work, self.a.chunks, by_heading=True)))
 
     @property
     def work(self) -> Path:
-        """The SIZE x SIZE theatre's folder, generated when a group first needs it (``startup``
-        does not: its theatre is 64 x 64)."""
-        if self._work is None:
-            from ngnrmm_map.config import load_run
-
-            work = self.workdir / f"theatre_{self.a.size}"
-            t = time.perf_counter()
-            generate(work, self.a.size)
-            self.res.update(cells=self.a.size * self.a.size, size=self.a.size, chunks=self.a.chunks,
-                            threads=self.a.threads, generate_s=round(time.perf_counter() - t, 2))
-            self._runs = (load_run(write_config(work, self.a.chunks)),
-                          load_run(write_config(work, self.a.chunks, by_heading=True)))
-            self._work = work
-        return self._work
+        """The SIZE x SIZE theatre's folder."""
+        return self._theatre[0]
 
     @property
     def run(self):
         """The default run's configuration on :attr:`work`."""
-        _ = self.work
-        return self._runs[0]
+        return self._theatre[1]
 
     @property
     def run_heading(self):
         """The by-heading run's configuration on :attr:`work`."""
-        _ = self.work
-        return self._runs[1]
+        return self._theatre[2]
 
     def threads(self):
         import dask
@@ -893,9 +892,9 @@ def main(argv=None):
     print(f"{'measure':34s} value")
     for k, v in res.items():
         print(f"{k:34s} {v}")
-    if not a.keep and b._work is not None:
+    if not a.keep and "_theatre" in vars(b):         # only a theatre some group generated
         for d in ("io", "run", "run_heading", "run_factors", "run_default", "plain", "plain_default", "assimilated"):
-            shutil.rmtree(b._work / d, ignore_errors=True)
+            shutil.rmtree(b.work / d, ignore_errors=True)
     print(json.dumps(res))
 
 

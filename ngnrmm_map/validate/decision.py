@@ -247,17 +247,18 @@ def attribute(result, plot, setup: Setup, cov, baseline, folds, k, seed=0, n_per
                  key=lambda c: -max(flex[c]["gain"], flex[c]["within_gain"] or -1.0))
 
     # every applicable mechanism form, scored the same way (the decision looks only at the winner's)
+    def varies(c):
+        return c in cov and np.nanstd(cov[c]) > 0
+
     candidates = []
     for mech in CATALOGUE.values():
         if mech.name in NOT_MECHANISMS or not any(q in setup.quantities for q in mech.quantities):
             continue
         for c in mech.covariates:
-            if c not in cov or not np.nanstd(cov[c]) > 0:
-                continue
             # a stand-in covariate only where the term's own is missing: with a dry density the
             # moisture content is no reading of saturation but a soil's, and a structure confined
             # to one soil class (whose moisture range is not the others') would pass for weakening
-            if c in mech.fallback and mech.covariate in cov and np.nanstd(cov[mech.covariate]) > 0:
+            if not varies(c) or (c in mech.fallback and varies(mech.covariate)):
                 continue
             term = Term(mech.name, mech=mech, form_covariate=c)
             held = fitter.heldout(term, folds, k)
